@@ -1,0 +1,1 @@
+"""REST API under ``/api/v1``: one module per resource in :mod:`app.api.routes`."""

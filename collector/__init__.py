@@ -1,0 +1,1 @@
+"""Getting scenes and grasps: geometry, camera, point clouds, objects, proposers, robots."""

@@ -1,0 +1,1 @@
+"""Persistence: SQLModel tables, engine + pragmas, migrations, blob store, queries."""

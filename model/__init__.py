@@ -1,0 +1,1 @@
+"""Learning: depth autoencoder, CFM velocity field, training, ODE inference, checkpoints."""
