@@ -8,6 +8,7 @@ one). uvicorn owns SIGINT/SIGTERM; on its exit the viser server is stopped.
 
 from __future__ import annotations
 
+import signal
 import socket
 import sys
 from dataclasses import dataclass
@@ -60,6 +61,10 @@ def run_serve(settings: Settings) -> int:
         print(f"softgrasp dashboard:        http://{shown}:{web_port}/", flush=True)
         print(f"softgrasp operator station: http://{shown}:{viser_port}/", flush=True)
         config = uvicorn.Config(app, log_level=settings.log_level, access_log=False)
+        # uvicorn captures SIGINT/SIGTERM, shuts down gracefully, then re-raises the signal
+        # to the previous handler; a no-op handler there makes a requested stop exit 0.
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: None)
         uvicorn.Server(config).run(sockets=[sock])
     finally:
         viser_server.stop()

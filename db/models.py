@@ -2,7 +2,8 @@
 
 Conventions
 -----------
-* Timestamps are timezone-aware UTC (:func:`utcnow`), stored as ``DateTime(timezone=True)``.
+* Timestamps are timezone-aware UTC (:func:`utcnow`), stored as ``DateTime(timezone=True)``
+  through :class:`db.types.UTCDateTime`, so they also come back aware (SQLite included).
 * Poses are JSON lists of 7 floats ``[qw, qx, qy, qz, tx, ty, tz]`` in the capture's
   camera frame (canonical qw ≥ 0), validated with ``collector.geometry.validate_pose7``
   before any write. ``T_base_camera`` and ``object_pose`` use the same 7-number form.
@@ -18,8 +19,10 @@ from __future__ import annotations
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import JSON, Column, DateTime, Index
+from sqlalchemy import JSON, Column, ForeignKey, Index, Integer
 from sqlmodel import Field, SQLModel
+
+from db.types import UTCDateTime
 
 ROLE_VALUES = ("operator", "admin")
 CATEGORY_VALUES = ("cylindrical", "rectangular", "spherical", "flat", "other")
@@ -38,7 +41,7 @@ def utcnow() -> datetime:
 
 def _ts(nullable: bool = False, index: bool = False) -> Any:
     """A UTC timestamp column; non-nullable ones default to :func:`utcnow`."""
-    column = Column(DateTime(timezone=True), nullable=nullable, index=index)
+    column = Column(UTCDateTime(), nullable=nullable, index=index)
     if nullable:
         return Field(default=None, sa_column=column)
     return Field(default_factory=utcnow, sa_column=column)
@@ -137,7 +140,16 @@ class ModelVersion(SQLModel, table=True):
     metrics: dict = _json(nullable=False)
     dataset_fingerprint: str = Field(default="", max_length=64)
     parent_ae_id: int | None = Field(default=None, foreign_key="modelversion.id")
-    job_id: int | None = Field(default=None, foreign_key="trainingjob.id")
+    # ModelVersion ↔ TrainingJob reference each other: this FK is added after both tables
+    # exist (use_alter), so create_all and the migration work on PostgreSQL too.
+    job_id: int | None = Field(
+        default=None,
+        sa_column=Column(
+            Integer,
+            ForeignKey("trainingjob.id", use_alter=True, name="fk_modelversion_job_id"),
+            nullable=True,
+        ),
+    )
     created_at: datetime = _ts()
     active: bool = Field(default=False, index=True)
     activated_at: datetime | None = _ts(nullable=True)
