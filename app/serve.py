@@ -53,10 +53,15 @@ def run_serve(settings: Settings) -> int:
     settings.ensure_dirs()
     sock = bind_socket(settings.host, settings.web_port)
     web_port = sock.getsockname()[1]
+    from app.context import build_context
+    from app.operator import OperatorStation
+
+    ctx = build_context(settings)
     viser_server = start_viser(settings)
     viser_port = viser_server.get_port()
+    station = OperatorStation(viser_server, ctx).attach()
     try:
-        app = create_app(settings, viser_port=viser_port)
+        app = create_app(settings, viser_port=viser_port, context=ctx)
         shown = "localhost" if settings.host in ("127.0.0.1", "::1") else settings.host
         print(f"softgrasp dashboard:        http://{shown}:{web_port}/", flush=True)
         print(f"softgrasp operator station: http://{shown}:{viser_port}/", flush=True)
@@ -67,7 +72,9 @@ def run_serve(settings: Settings) -> int:
             signal.signal(sig, lambda *_: None)
         uvicorn.Server(config).run(sockets=[sock])
     finally:
+        station.stop()
         viser_server.stop()
+        ctx.close()
         sock.close()
         print("softgrasp: stopped", file=sys.stderr, flush=True)
     return 0

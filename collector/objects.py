@@ -27,19 +27,24 @@ tomato soup can spans y ∈ [0.05, 0.12] m).
 Resting pose
 ------------
 :func:`resting_pose` uses the object's **natural upright orientation** — the YCB objects
-were scanned standing on a turntable, so the scan frame is a stable resting pose (a can
-stands on its base, a box lies on its largest face as scanned). It rotates the mesh by
+were scanned standing on a turntable, so the scan frame is a resting pose (a can stands
+on its base, a box lies as scanned) — when it is stable: the centre of mass projects
+inside the support polygon of the vertices within 4 mm of the lowest one. Otherwise
+(``032_knife``, ``051_large_clamp``) it uses the most probable pose of trimesh's
+``compute_stable_poses`` that passes the same test (:func:`rest_rotation`, R0). It then rotates the mesh by
 ``yaw`` about the vertical axis through the centre of its x/y bounding box, puts that
 centre at ``(x, y)`` and lifts it so its lowest vertex is exactly on the table (z = 0)::
 
-    c = ((xmin + xmax)/2, (ymin + ymax)/2, zmin)      # mesh frame
-    T_base_object = (Rz(yaw), (x, y, 0) − Rz(yaw) · c)
+    c = ((xmin + xmax)/2, (ymin + ymax)/2, zmin)      # of R0 · mesh
+    T_base_object = (Rz(yaw) · R0, (x, y, 0) − Rz(yaw) · c)
 
 Mass
 ----
 YCB masses are nominal values from the YCB object-set table (Calli et al., 2015), in kg,
 rounded; pieces of multi-part sets (marbles, cups, blocks, airplane, duplo) have none
-tabled and are estimated like primitives. Primitive masses are ``volume × density`` with
+tabled: their entries (marked ``# est.``) were computed once from the shipped meshes —
+``volume × 600 kg/m³`` (convex hull if not watertight), and for the stacking cups, thin
+shells, ``area/2 × 1.5 mm × 1050 kg/m³`` (ABS). Primitive masses are ``volume × density`` with
 :data:`PRIMITIVE_DENSITY` = 600 kg/m³ (a typical lab mix of wood, filled plastic and
 cardboard packaging); for a non-watertight mesh the convex-hull volume is used.
 """
@@ -130,33 +135,33 @@ _YCB_TABLE: dict[str, tuple[Category, float | None]] = {
     "059_chain": ("other", 0.098),
     "061_foam_brick": ("rectangular", 0.028),
     "062_dice": ("rectangular", 0.0052),
-    "063-a_marbles": ("spherical", None),
-    "063-b_marbles": ("spherical", None),
-    "065-a_cups": ("cylindrical", None),
-    "065-b_cups": ("cylindrical", None),
-    "065-c_cups": ("cylindrical", None),
-    "065-d_cups": ("cylindrical", None),
-    "065-e_cups": ("cylindrical", None),
-    "065-f_cups": ("cylindrical", None),
-    "065-g_cups": ("cylindrical", None),
-    "065-h_cups": ("cylindrical", None),
-    "065-i_cups": ("cylindrical", None),
-    "065-j_cups": ("cylindrical", None),
-    "070-a_colored_wood_blocks": ("rectangular", None),
-    "070-b_colored_wood_blocks": ("rectangular", None),
+    "063-a_marbles": ("spherical", 0.0653),  # est.
+    "063-b_marbles": ("spherical", 0.0131),  # est.
+    "065-a_cups": ("cylindrical", 0.0171),  # est.
+    "065-b_cups": ("cylindrical", 0.0193),  # est.
+    "065-c_cups": ("cylindrical", 0.0222),  # est.
+    "065-d_cups": ("cylindrical", 0.0252),  # est.
+    "065-e_cups": ("cylindrical", 0.0280),  # est.
+    "065-f_cups": ("cylindrical", 0.0309),  # est.
+    "065-g_cups": ("cylindrical", 0.0349),  # est.
+    "065-h_cups": ("cylindrical", 0.0377),  # est.
+    "065-i_cups": ("cylindrical", 0.0404),  # est.
+    "065-j_cups": ("cylindrical", 0.0440),  # est.
+    "070-a_colored_wood_blocks": ("rectangular", 1.4078),  # est.
+    "070-b_colored_wood_blocks": ("rectangular", 0.0098),  # est.
     "071_nine_hole_peg_test": ("rectangular", 1.435),
-    "072-a_toy_airplane": ("other", None),
-    "072-b_toy_airplane": ("other", None),
-    "072-c_toy_airplane": ("other", None),
-    "072-d_toy_airplane": ("other", None),
-    "072-e_toy_airplane": ("other", None),
-    "073-a_lego_duplo": ("rectangular", None),
-    "073-b_lego_duplo": ("rectangular", None),
-    "073-c_lego_duplo": ("rectangular", None),
-    "073-d_lego_duplo": ("rectangular", None),
-    "073-e_lego_duplo": ("rectangular", None),
-    "073-f_lego_duplo": ("rectangular", None),
-    "073-g_lego_duplo": ("rectangular", None),
+    "072-a_toy_airplane": ("other", 0.9387),  # est.
+    "072-b_toy_airplane": ("other", 0.2080),  # est.
+    "072-c_toy_airplane": ("other", 0.0125),  # est.
+    "072-d_toy_airplane": ("other", 0.0110),  # est.
+    "072-e_toy_airplane": ("other", 0.0110),  # est.
+    "073-a_lego_duplo": ("rectangular", 0.0109),  # est.
+    "073-b_lego_duplo": ("rectangular", 0.0177),  # est.
+    "073-c_lego_duplo": ("rectangular", 0.0143),  # est.
+    "073-d_lego_duplo": ("rectangular", 0.0228),  # est.
+    "073-e_lego_duplo": ("rectangular", 0.0682),  # est.
+    "073-f_lego_duplo": ("rectangular", 0.0186),  # est.
+    "073-g_lego_duplo": ("rectangular", 0.1486),  # est.
     "077_rubiks_cube": ("rectangular", 0.252),
 }
 
@@ -329,27 +334,71 @@ def object_names() -> list[str]:
 
 
 def footprint_radius(name: str) -> float:
-    """Radius (m) of the circle around the x/y bounding-box centre that holds the mesh's
-    footprint — used to place objects without overlap at any yaw."""
+    """Radius (m) of the circle around the x/y bounding-box centre that holds the resting
+    mesh's footprint — used to place objects without overlap at any yaw."""
+    v = _load_mesh(name).vertices @ rest_rotation(name).T
+    c = (v[:, :2].min(axis=0) + v[:, :2].max(axis=0)) / 2
+    return float(np.max(np.linalg.norm(v[:, :2] - c, axis=1)))
+
+
+def resting_height(name: str) -> float:
+    """Height (m) of the object standing in its resting pose."""
+    v = _load_mesh(name).vertices @ rest_rotation(name).T
+    return float(v[:, 2].max() - v[:, 2].min())
+
+
+SUPPORT_BAND = 0.004  # m: vertices this close to the lowest one touch the table
+
+
+def is_stable(mesh: trimesh.Trimesh, band: float = SUPPORT_BAND) -> bool:
+    """True when the centre of mass (of the convex hull for non-watertight meshes) projects
+    inside the convex hull of the vertices within ``band`` of the lowest one."""
+    from scipy.spatial import ConvexHull, Delaunay, QhullError
+
+    v = mesh.vertices
+    sup = v[v[:, 2] <= v[:, 2].min() + band][:, :2]
+    com = (mesh if mesh.is_watertight else mesh.convex_hull).center_mass
+    try:
+        hull = ConvexHull(sup)
+        return bool(Delaunay(sup[hull.vertices]).find_simplex(com[:2]) >= 0)
+    except (QhullError, ValueError):
+        return False
+
+
+@functools.lru_cache(maxsize=256)
+def rest_rotation(name: str) -> np.ndarray:
+    """3×3 rotation that makes ``name`` rest stably: identity when the natural (scan)
+    orientation is stable (:func:`is_stable`), else the most probable pose of
+    ``trimesh.poses.compute_stable_poses`` that is stable by the same test (e.g.
+    ``032_knife``, ``051_large_clamp``)."""
     mesh = _load_mesh(name)
-    lo, hi = mesh.bounds
-    c = (lo[:2] + hi[:2]) / 2
-    return float(np.max(np.linalg.norm(mesh.vertices[:, :2] - c, axis=1)))
+    if is_stable(mesh):
+        return np.eye(3)
+    transforms, probs = trimesh.poses.compute_stable_poses(mesh, n_samples=1)
+    order = np.argsort(-np.asarray(probs), kind="stable")
+    for k in order[:8]:  # most probable first; keep the first that passes is_stable
+        R = np.asarray(transforms[k])[:3, :3]
+        m = trimesh.Trimesh(mesh.vertices @ R.T, mesh.faces, process=False)
+        if is_stable(m):
+            return R.copy()
+    return np.asarray(transforms[order[0]])[:3, :3].copy()
 
 
 def resting_pose(name: str, x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> Pose:
-    """``T_base_object`` standing ``name`` upright on the table (see module docstring).
+    """``T_base_object`` standing ``name`` stably on the table (see module docstring).
 
-    The x/y bounding-box centre goes to ``(x, y)``, the mesh turns by ``yaw`` (rad) about
-    the vertical, and its lowest vertex lies on z = 0.
+    The mesh is first turned by :func:`rest_rotation` (identity for all but a few YCB
+    scans), then by ``yaw`` (rad) about the vertical; the centre of its x/y bounding box
+    goes to ``(x, y)`` and its lowest vertex lies on z = 0.
     """
     get_object(name)
     vals = np.array([x, y, yaw], dtype=float)
     if not np.all(np.isfinite(vals)):
         raise ValueError(f"resting_pose({name!r}): x, y, yaw must be finite, got {vals.tolist()}")
-    lo, hi = _load_mesh(name).bounds
+    R0 = rest_rotation(name)
+    v = _load_mesh(name).vertices @ R0.T
+    lo, hi = v.min(axis=0), v.max(axis=0)
     c = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
-    q = quat_from_axis_angle([0.0, 0.0, 1.0], float(yaw))
-    rot = Pose(q, np.zeros(3)).rotation
-    t = np.array([x, y, 0.0]) - rot @ c
-    return Pose(q, t)
+    Rz = Pose(quat_from_axis_angle([0.0, 0.0, 1.0], float(yaw)), np.zeros(3)).rotation
+    t = np.array([x, y, 0.0]) - Rz @ c
+    return Pose.from_rt(Rz @ R0, t)

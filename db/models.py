@@ -112,6 +112,7 @@ class GraspPair(SQLModel, table=True):
     operator_id: int | None = Field(default=None, foreign_key="operator.id", index=True)
     created_at: datetime = _ts(index=True)
     deleted_at: datetime | None = _ts(nullable=True)
+    deleted_by_id: int | None = Field(default=None, foreign_key="operator.id")  # who deleted
 
 
 class Trial(SQLModel, table=True):
@@ -130,6 +131,7 @@ class Trial(SQLModel, table=True):
     operator_id: int | None = Field(default=None, foreign_key="operator.id", index=True)
     created_at: datetime = _ts(index=True)
     labelled_at: datetime | None = _ts(nullable=True)
+    labelled_by_id: int | None = Field(default=None, foreign_key="operator.id")  # who labelled
 
 
 class ModelVersion(SQLModel, table=True):

@@ -54,9 +54,11 @@ def _poses(name: str, a: np.ndarray) -> np.ndarray:
     out = np.empty(arr.shape, dtype=np.float64)
     for i, row in enumerate(arr):
         try:
-            out[i] = validate_pose7(row, field=f"{name}[{i}]")
+            v = validate_pose7(row, field=f"{name}[{i}]")
         except PoseError as exc:
             raise DatasetError(str(exc)) from None
+        # keep rows that are unit to round-off as given (exact .npz round trips)
+        out[i] = row if abs(np.linalg.norm(row[:4]) - 1.0) < 1e-12 else v
     return out
 
 

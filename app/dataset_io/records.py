@@ -1,6 +1,7 @@
 """Reading pairs out of the database as plain records — the one row shape every export uses.
 
-A *record* is a ``dict`` with the keys of :data:`RECORD_FIELDS` (one per exported pair).
+A *record* is a ``dict`` with the keys of :data:`RECORD_FIELDS` (one per exported pair),
+plus ``_pair_id`` / ``_capture_id`` (this database's ids, used only by the npz export).
 Integer ids are station-local and are **not** exported: a pair is identified by its
 ``pair_uid`` (uuid4, unique across stations), a capture by ``capture_sha`` (sha256 of its
 depth blob), operators and objects by name. Poses are 7 floats ``[qw, qx, qy, qz, tx, ty,
@@ -108,9 +109,8 @@ def iter_records(
     depth/colour blobs (``depth_png``/``color_png`` are then None). ``progress(done, total)``
     is called after each record.
     """
+    from app.dataset_io.images import blob_to_png, depth_blob_to_png
     from db.models import Operator, Trial
-
-    from app.dataset_io.images import depth_blob_to_png
 
     filters = filters or ExportFilters()
     from db.engine import read_session
@@ -129,6 +129,7 @@ def iter_records(
                     trials_by_pair.setdefault(t.pair_id, []).append(t)
         total = len(rows)
         done = 0
+        images: dict[str, tuple[bytes, bytes | None]] = {}  # per capture: read blobs once
         for pair, cap, prop, obj in rows:
             trials = trials_by_pair.get(pair.id, [])
             latest = trials[-1] if trials else None
@@ -138,6 +139,8 @@ def iter_records(
                     progress(done, total)
                 continue
             rec = {
+                "_pair_id": pair.id,
+                "_capture_id": cap.id,
                 "pair_uid": pair.uid,
                 "pair_created_at": _utc(pair.created_at),
                 "pair_operator": op_names.get(pair.operator_id),
@@ -188,9 +191,12 @@ def iter_records(
                 "color_png": None,
             }
             if with_images:
-                rec["depth_png"] = depth_blob_to_png(blobs.get(cap.depth_blob), cap.depth_blob)
-                if cap.color_blob:
-                    rec["color_png"] = blobs.get(cap.color_blob)
+                if cap.depth_blob not in images:
+                    depth = depth_blob_to_png(blobs.get(cap.depth_blob), cap.depth_blob)
+                    color = (blob_to_png(blobs.get(cap.color_blob), f"colour blob {cap.color_blob}")
+                             if cap.color_blob else None)
+                    images[cap.depth_blob] = (depth, color)
+                rec["depth_png"], rec["color_png"] = images[cap.depth_blob]
             done += 1
             if progress:
                 progress(done, total)

@@ -38,6 +38,15 @@ TERMINAL_STATES: frozenset[str] = frozenset({"succeeded", "failed", "cancelled"}
 _PG_CLAIM_LOCK = 815_002_317  # arbitrary advisory-lock key for job claims
 
 
+def _begin(engine: Engine):
+    """A write transaction: ``BEGIN IMMEDIATE`` on SQLite (see :mod:`db.engine`)."""
+    from db.engine import IMMEDIATE_OPTION, is_sqlite
+
+    if is_sqlite(engine):
+        return engine.execution_options(**{IMMEDIATE_OPTION: True}).begin()
+    return engine.begin()
+
+
 def utcnow() -> datetime:
     return datetime.now(UTC)
 
@@ -114,7 +123,7 @@ def claim_next_job(
         )
         .returning(JOBS.c.id)
     )
-    with engine.begin() as conn:
+    with _begin(engine) as conn:
         if is_pg:
             conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_CLAIM_LOCK})
         row = conn.execute(stmt).first()
@@ -123,7 +132,7 @@ def claim_next_job(
 
 def heartbeat(engine: Engine, job_id: int, worker_id: str) -> bool:
     """Refresh the heartbeat; returns the job's ``cancel_requested`` flag."""
-    with engine.begin() as conn:
+    with _begin(engine) as conn:
         conn.execute(
             update(JOBS)
             .where(JOBS.c.id == job_id, JOBS.c.worker_id == worker_id, JOBS.c.state == "running")
@@ -154,7 +163,7 @@ def write_progress(
         values["loss_history"] = loss_history
     if message is not None:
         values["message"] = message[:2000]
-    with engine.begin() as conn:
+    with _begin(engine) as conn:
         conn.execute(
             update(JOBS)
             .where(JOBS.c.id == job_id, JOBS.c.worker_id == worker_id, JOBS.c.state == "running")
@@ -188,7 +197,7 @@ def finish_job(
         values["progress"] = progress
     if loss_history is not None:
         values["loss_history"] = loss_history
-    with engine.begin() as conn:
+    with _begin(engine) as conn:
         res = conn.execute(
             update(JOBS)
             .where(JOBS.c.id == job_id, JOBS.c.worker_id == worker_id, JOBS.c.state == "running")
@@ -201,7 +210,7 @@ def request_cancel(engine: Engine, job_id: int) -> str | None:
     """Cancel a job: a queued one becomes ``cancelled`` at once, a running one gets the flag
     (its worker stops within one epoch). Returns the state after the call, None if unknown."""
     now = utcnow()
-    with engine.begin() as conn:
+    with _begin(engine) as conn:
         conn.execute(
             update(JOBS)
             .where(JOBS.c.id == job_id, JOBS.c.state == "queued")
@@ -252,7 +261,7 @@ def reap_stale_jobs(
                 reason = f"worker {worker_id} stopped heartbeating {age:.0f} s ago"
         if reason is None:
             continue
-        with engine.begin() as conn:
+        with _begin(engine) as conn:
             res = conn.execute(
                 update(JOBS)
                 .where(

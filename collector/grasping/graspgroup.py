@@ -11,7 +11,9 @@ Each grasp is one row of 17 floats (graspnetAPI layout, DESIGN §3)::
 * ``score`` is GraspNet-style ``1.1 − μ_min`` (higher is better).
 
 Slicing returns a new ``GraspGroup`` (``gg[0:20]``); an integer index returns a
-:class:`Grasp` view of one row. ``nms`` and ``sort_by_score`` return ``self`` after
+:class:`Grasp` copy of one row. Optional row-aligned ``extras`` (e.g. the built-in
+detector's ``contacts`` ``(N, 2, 3)``: left/right finger contact points, and ``mu``) follow
+the rows through slicing, sorting and NMS; they are not written by :meth:`save_npy`. ``nms`` and ``sort_by_score`` return ``self`` after
 modifying in place, like graspnetAPI, so ``gg.nms().sort_by_score()[0:20]`` works.
 """
 
@@ -92,11 +94,32 @@ def _check_array(arr: np.ndarray, name: str = "grasp_group_array") -> np.ndarray
 class GraspGroup:
     """A set of grasps as an ``(N, 17)`` float64 array (see module docstring)."""
 
-    def __init__(self, grasp_group_array: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        grasp_group_array: np.ndarray | None = None,
+        extras: dict[str, np.ndarray] | None = None,
+    ) -> None:
         if grasp_group_array is None:
             self.grasp_group_array = np.zeros((0, GRASP_ROW_LEN))
         else:
             self.grasp_group_array = _check_array(grasp_group_array).copy()
+        self.extras: dict[str, np.ndarray] = {}
+        for key, value in (extras or {}).items():
+            arr = np.asarray(value)
+            if arr.shape[:1] != (len(self),):
+                raise GraspGroupError(
+                    f"extras[{key!r}]: expected {len(self)} rows, got shape {arr.shape}"
+                )
+            self.extras[key] = arr.copy()
+
+    def _take(self, index) -> GraspGroup:
+        """Rows (and the row-aligned extras) selected by an index array or slice."""
+        arr = self.grasp_group_array[index].reshape(-1, GRASP_ROW_LEN)
+        return GraspGroup(arr, {k: v[index] for k, v in self.extras.items()})
+
+    def _reorder(self, index) -> None:
+        self.grasp_group_array = self.grasp_group_array[index]
+        self.extras = {k: v[index] for k, v in self.extras.items()}
 
     # ------------------------------------------------------------------ builders
     @classmethod
@@ -152,8 +175,8 @@ class GraspGroup:
     def __getitem__(self, index):
         if isinstance(index, (int, np.integer)):
             return Grasp(self.grasp_group_array[int(index)].copy())
-        if isinstance(index, slice) or isinstance(index, (list, np.ndarray)):
-            return GraspGroup(self.grasp_group_array[index].reshape(-1, GRASP_ROW_LEN))
+        if isinstance(index, (slice, list, np.ndarray)):
+            return self._take(index)
         raise TypeError(f"GraspGroup indices must be int, slice, list or array, not {type(index)}")
 
     def __iter__(self):
@@ -166,7 +189,16 @@ class GraspGroup:
         return f"GraspGroup(n={len(self)}: [{head}{more}])"
 
     def add(self, other: GraspGroup) -> GraspGroup:
-        """Append the rows of ``other`` (in place), return self."""
+        """Append the rows of ``other`` (in place), return self.
+
+        Extras survive only when both groups carry the same keys (or self is empty).
+        """
+        if len(self) == 0:
+            self.extras = {k: v.copy() for k, v in other.extras.items()}
+        elif set(self.extras) == set(other.extras):
+            self.extras = {k: np.concatenate([v, other.extras[k]]) for k, v in self.extras.items()}
+        else:
+            self.extras = {}
         self.grasp_group_array = np.concatenate([self.grasp_group_array, other.grasp_group_array])
         return self
 
@@ -205,7 +237,7 @@ class GraspGroup:
         """Sort in place by score, descending (``reverse=True``: ascending). Stable."""
         key = self.grasp_group_array[:, 0]
         order = np.argsort(key if reverse else -key, kind="stable")
-        self.grasp_group_array = self.grasp_group_array[order]
+        self._reorder(order)
         return self
 
     def nms(self, translation_thresh: float = 0.03, rotation_thresh: float = np.deg2rad(30.0)):
@@ -238,7 +270,7 @@ class GraspGroup:
             cos_ang = (r_flat[rest] @ r_flat[i] - 1.0) / 2.0
             close = (dist < translation_thresh) & (cos_ang > cos_thresh)
             suppressed[rest[close]] = True
-        self.grasp_group_array = self.grasp_group_array[np.asarray(keep)]
+        self._reorder(np.asarray(keep))
         return self
 
     def transform(self, T: Pose | np.ndarray) -> GraspGroup:
@@ -249,6 +281,8 @@ class GraspGroup:
         r = self.grasp_group_array[:, 4:13].reshape(n, 3, 3)
         self.grasp_group_array[:, 4:13] = np.einsum("ij,njk->nik", rt, r).reshape(n, 9)
         self.grasp_group_array[:, 13:16] = self.grasp_group_array[:, 13:16] @ rt.T + tt
+        if "contacts" in self.extras:
+            self.extras["contacts"] = self.extras["contacts"] @ rt.T + tt
         return self
 
     def to_poses(self) -> list[Pose]:
@@ -273,7 +307,7 @@ class GraspGroup:
         return out
 
     def copy(self) -> GraspGroup:
-        return GraspGroup(self.grasp_group_array)
+        return GraspGroup(self.grasp_group_array, self.extras)
 
     # ------------------------------------------------------------------ persistence
     def save_npy(self, path: str | Path) -> None:

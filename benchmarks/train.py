@@ -1,0 +1,225 @@
+"""Model performance figures (DESIGN §7): CFM training, ODE inference, preview, AE training.
+
+    .venv/bin/python benchmarks/train.py            # full: 2000 epochs, 865 AE images to plateau
+    .venv/bin/python benchmarks/train.py --quick    # a short run (fewer epochs/images; figures scaled)
+    .venv/bin/python benchmarks/train.py --only cfm,ode   # sections: cfm, ode, ae
+
+Sections
+--------
+cfm  254 synthetic pairs (80/20 split → 203 train), 2000 epochs. Ours: model.train_cfm.fit_flow
+     (preloaded tensors, near-equal full batches, 1 thread). Reference, measured in the same
+     run: a plain loop (TensorDataset + DataLoader, batch 64, shuffle, default threads).
+     Prints both times, the ratio, and the peak RSS of the training process (a child
+     process, so the figure is the training's own).
+ode  dopri5 (rtol = atol = 1e-5) for 20 grasps in one batch; one preview (one grasp via
+     Predictor.predict with a cached latent): median and p95 over repetitions; Euler-10 and
+     a raw torchdiffeq call on the same network as references.
+ae   the default autoencoder on 865 synthetic 96×96 depth images (64² input) to its
+     validation plateau (early stopping): epochs, time, masked RMSE (mm), and the RMSE
+     with latents shuffled.
+
+Budgets: CFM ≤ 10 s, ratio ≥ 2×; dopri5 20 grasps ≤ 15 ms; preview ≤ 20 ms p95; AE ≤ 10 min;
+CFM peak memory ≤ 1.5 GB. Times are wall-clock on whatever else the machine is running.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+
+def _pairs(n: int = 254, seed: int = 0):
+    from model import synthetic
+
+    ds = synthetic.make_pairs(objects_per_category=3, captures_per_object=5, pairs_per_capture=6,
+                              image_size=32, seed=seed)
+    return ds.subset(np.arange(n))
+
+
+def _tensors(ds, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    lat = torch.randn(ds.n_images, 128, generator=g)
+    rigid = torch.from_numpy(ds.rigid).float()
+    soft = torch.from_numpy(ds.soft).float()
+    cond = lat[torch.from_numpy(ds.capture_index)]
+    n_tr = int(round(len(ds) * 0.8))
+    return rigid, soft, cond, n_tr
+
+
+def _ours(epochs: int, batch_size: int, threads: int, q) -> None:
+    from model.train_cfm import CFMConfig, build_flow, fit_flow
+    from model.training import Reporter, seeded, torch_threads
+
+    ds = _pairs()
+    rigid, soft, cond, n = _tensors(ds)
+    cfg = CFMConfig(epochs=epochs, batch_size=batch_size, patience=None, threads=threads, val_every=10)
+    with torch_threads(threads), seeded(0) as gen:
+        flow = build_flow(rigid[:n], soft[:n], cond[:n], cfg)
+        t0 = time.perf_counter()
+        rec = fit_flow(flow, rigid[:n], soft[:n], cond[:n], (rigid[n:], soft[n:], cond[n:]), cfg, gen,
+                       Reporter("cfm", epochs, None, None))
+        dt = time.perf_counter() - t0
+    q.put({"time_s": dt, "train_loss": rec["train_loss"], "val_loss": rec["best_val_loss"],
+           "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
+
+
+def _reference(epochs: int, q) -> None:
+    """The plain loop: DataLoader, batch 64, default threads, per-batch t ~ U(0, 1)."""
+    from torch.utils.data import DataLoader, TensorDataset
+
+    from model.paths import prepare_pairs
+    from model.velocity import VelocityField
+
+    torch.manual_seed(0)
+    ds = _pairs()
+    rigid, soft, cond, n = _tensors(ds)
+    g0, g1 = prepare_pairs(rigid[:n], soft[:n])
+    mu, sd = torch.cat([g0, g1]).mean(0), torch.cat([g0, g1]).std(0).clamp_min(1e-3)
+    loader = DataLoader(TensorDataset((g0 - mu) / sd, (g1 - mu) / sd, cond[:n]), batch_size=64, shuffle=True,
+                        drop_last=True)
+    net = VelocityField()
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    t0 = time.perf_counter()
+    for _ in range(epochs):
+        net.train()
+        for x0, x1, c in loader:
+            t = torch.rand(x0.shape[0], 1)
+            xt = (1 - t) * x0 + t * x1
+            loss = torch.mean((net(xt, t[:, 0], c) - (x1 - x0)) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    q.put({"time_s": time.perf_counter() - t0, "train_loss": float(loss),
+           "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
+
+
+def _child(fn, *args) -> dict:
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=fn, args=(*args, q))
+    p.start()
+    out = q.get()
+    p.join()
+    return out
+
+
+def bench_cfm(epochs: int) -> None:
+    print(f"\n== CFM training: 254 pairs (203 train) × {epochs} epochs ==")
+    runs = {}
+    for label, (bs, th) in {"ours (batch 256, 1 thread)": (256, 1), "ours (batch 256, 2 threads)": (256, 2),
+                            "ours (batch 128, 1 thread)": (128, 1)}.items():
+        runs[label] = _child(_ours, epochs, bs, th)
+    ref = _child(_reference, epochs)
+    scale = 2000 / epochs
+    print(f"  {'reference: DataLoader, batch 64':<34} {ref['time_s']:7.2f} s  (→ {ref['time_s'] * scale:6.1f} s per 2000 ep)"
+          f"  loss {ref['train_loss']:.4f}  peak RSS {ref['maxrss_mb']:.0f} MB")
+    for label, r in runs.items():
+        print(f"  {label:<34} {r['time_s']:7.2f} s  (→ {r['time_s'] * scale:6.1f} s per 2000 ep)"
+              f"  loss {r['train_loss']:.4f}  val {r['val_loss']:.4f}  peak RSS {r['maxrss_mb']:.0f} MB"
+              f"  ratio vs reference {ref['time_s'] / r['time_s']:.2f}×")
+    print("  budget: ≤ 10 s per 2000 epochs, ratio ≥ 2×, peak memory ≤ 1.5 GB")
+
+
+def _timeit(fn, reps: int) -> tuple[float, float]:
+    fn()
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        ts.append((time.perf_counter() - t0) * 1000)
+    ts.sort()
+    return statistics.median(ts), ts[min(len(ts) - 1, int(0.95 * len(ts)))]
+
+
+def bench_ode(reps: int) -> None:
+    from torchdiffeq import odeint
+
+    from model import Predictor, train_autoencoder, train_cfm
+
+    print("\n== ODE inference ==")
+    torch.set_num_threads(1)
+    ds = _pairs()
+    ae, _ = train_autoencoder(ds, {"size": 32, "channels": [8, 16, 32], "epochs": 2, "patience": None})
+    cfm, _ = train_cfm(ds, ae, {"epochs": 300, "patience": None, "train_delta": False, "eval_method": "euler"})
+    p = Predictor.from_bytes(ae, cfm)
+    lat = p.encode_batch(ds.depth, ds.depth_scale)
+    idx = np.arange(20)
+    r20, l20 = ds.rigid[idx], lat[ds.capture_index[idx]]
+    nfe = [0]
+    flow = p.cfm.flow
+    c_hat = flow.cond_stats.forward(torch.from_numpy(l20))
+    x0 = flow.pose_stats.forward(torch.from_numpy(r20).float())
+
+    def f(t, x):
+        nfe[0] += 1
+        return flow.net(x, t, c_hat)
+
+    def raw():
+        with torch.no_grad():
+            odeint(f, x0, torch.tensor([0.0, 1.0]), method="dopri5", rtol=1e-5, atol=1e-5)
+
+    nfe[0] = 0
+    raw()
+    n_fe = nfe[0]
+    rows = {
+        "raw odeint dopri5, 20 grasps": _timeit(raw, reps),
+        "Predictor dopri5, 20 grasps": _timeit(lambda: p.predict_batch(r20, l20), reps),
+        "Predictor euler-10, 20 grasps": _timeit(lambda: p.predict_batch(r20, l20, method="euler", steps=10), reps),
+        "preview: 1 grasp dopri5": _timeit(lambda: p.predict(ds.rigid[0], lat[0]), reps),
+        "preview: 1 grasp euler-10": _timeit(lambda: p.predict(ds.rigid[0], lat[0], method="euler"), reps),
+        "encode one 32² capture (cached per capture)": _timeit(lambda: p.encode(ds.depth[0], 0.001), reps),
+    }
+    base = rows["raw odeint dopri5, 20 grasps"][0]
+    for k, (med, p95) in rows.items():
+        print(f"  {k:<44} median {med:7.2f} ms  p95 {p95:7.2f} ms  ratio vs raw odeint {med / base:5.2f}")
+    print(f"  dopri5 function evaluations (20 grasps): {n_fe}")
+    print("  budget: dopri5 20 grasps ≤ 15 ms; preview ≤ 20 ms p95")
+
+
+def bench_ae(n_images: int, max_epochs: int | None) -> None:
+    from model import synthetic, train_autoencoder
+
+    print(f"\n== Autoencoder: {n_images} synthetic 96×96 depth images, default config (64² input) ==")
+    depth, scales = synthetic.make_depth_images(n_images, image_size=96, seed=0)
+    cfg = {} if max_epochs is None else {"epochs": max_epochs}
+    ticks = []
+    data, m = train_autoencoder((depth, scales), cfg, progress=ticks.append)
+    per_epoch = m["time_s"] / max(1, m["epochs_run"])
+    print(f"  threads {torch.get_num_threads()}; epochs run {m['epochs_run']} (best {m['best_epoch']}), "
+          f"time {m['time_s']:.1f} s ({per_epoch:.2f} s/epoch → {per_epoch * 865 / n_images:.2f} s per 865-image epoch)")
+    print(f"  masked RMSE: val {m['val_rmse_mm']:.2f} mm, train {m['train_rmse_mm']:.2f} mm; "
+          f"latents shuffled {m['val_rmse_shuffled_mm']:.2f} mm (ratio {m['val_rmse_shuffled_mm'] / m['val_rmse_mm']:.2f})")
+    print(f"  checkpoint {len(data) / 1e6:.2f} MB; stopped early: {m['epochs_run'] < (max_epochs or 300)}")
+    print("  budget: to the validation plateau ≤ 10 min (paper: 35 min on a laptop GPU for 5000 epochs)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="short run (CFM 400 epochs, AE 200 images × 5 epochs)")
+    ap.add_argument("--only", default="cfm,ode,ae", help="comma-separated sections: cfm, ode, ae")
+    args = ap.parse_args()
+    only = set(args.only.split(","))
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} default threads, load avg {Path('/proc/loadavg').read_text().split()[:3]}")
+    if "cfm" in only:
+        bench_cfm(400 if args.quick else 2000)
+    if "ode" in only:
+        bench_ode(30 if args.quick else 100)
+    if "ae" in only:
+        if args.quick:
+            bench_ae(200, 5)
+        else:
+            bench_ae(865, None)
+
+
+if __name__ == "__main__":
+    main()
