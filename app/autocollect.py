@@ -208,3 +208,55 @@ def auto_collect(
                               "done": sum(rep.pairs.values()), "total": total,
                               "sim_trials": rep.sim_trials})
     return rep
+
+
+# --------------------------------------------------------------------------- job handler
+
+
+def run_collect_job(run) -> dict[str, Any]:
+    """Worker handler for ``collect`` jobs (the dashboard's / demo's automatic operator).
+
+    Config: ``{"objects": [names], "pairs_per_object": int, "seed": int,
+    "proposals_per_capture": int, "then_retrain": {retrain config} | absent}``. Progress is
+    ``stage="collect"`` with ``epoch``/``epochs`` counting saved pairs (so the dashboard's
+    progress bar and ETA work unchanged). With ``then_retrain`` a retrain job is queued
+    when collection finishes (the demo's collect → train chain).
+    """
+    from app.worker.enqueue import enqueue_job
+    from app.worker.handlers import JobCancelled
+
+    cfg = dict(run.config or {})
+    objects = [str(o) for o in cfg.get("objects") or []]
+    if not objects:
+        raise ValueError("config.objects: name at least one object")
+    per_object = int(cfg.get("pairs_per_object", 15))
+    total = per_object * len(objects)
+    run.progress(stage="collect", epoch=0, epochs=total, force=True)
+
+    def on_progress(info: dict[str, Any]) -> None:
+        run.progress(stage="collect", epoch=int(info["done"]), epochs=total,
+                     object=info["object"], sim_trials=int(info["sim_trials"]))
+
+    rep = auto_collect(
+        run.ctx, objects, pairs_per_object=per_object, seed=int(cfg.get("seed", 0)),
+        proposals_per_capture=int(cfg.get("proposals_per_capture", 2)),
+        progress=on_progress, should_cancel=run.should_cancel,
+    )
+    run.progress(stage="collect", epoch=sum(rep.pairs.values()), epochs=total, force=True)
+    if rep.cancelled:
+        raise JobCancelled("cancelled during collection")
+    message = (f"collected {sum(rep.pairs.values())} pairs on {rep.captures} captures "
+               f"({rep.sim_trials} simulated lifts)")
+    if cfg.get("then_retrain") is not None:
+        job = enqueue_job(run.ctx, "retrain", dict(cfg["then_retrain"]), run.operator_id)
+        message += f"; queued retrain job {job.id}"
+    return {"result_model_id": None, "message": message, "report": rep.to_dict()}
+
+
+def _register() -> None:
+    from app.worker.handlers import register_job_handler
+
+    register_job_handler("collect", run_collect_job)
+
+
+_register()

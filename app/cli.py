@@ -51,13 +51,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    import app.cli as cli_module  # the importable module, also when run as __main__
     from app.config import SettingsError
 
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         rc = args.func(args)
-    except (CLIError, SettingsError) as exc:
+    except (cli_module.CLIError, SettingsError) as exc:
         print(f"softgrasp: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -18,7 +18,7 @@ from sqlmodel import Session
 
 from app.config import Settings
 from db.blobs import BlobStore
-from db.engine import make_engine, read_session, write_session
+from db.engine import make_engine, read_session, transaction
 from db.engine import migrate as migrate_engine
 
 
@@ -35,13 +35,10 @@ class AppContext:
 
     @contextmanager
     def transaction(self) -> Iterator[Session]:
-        """A write transaction (``BEGIN IMMEDIATE`` on SQLite): commit on success, else roll back."""
-        session = write_session(self.engine)
-        try:
-            with session.begin():
-                yield session
-        finally:
-            session.close()
+        """A write transaction (``BEGIN IMMEDIATE`` on SQLite, see :func:`db.engine.transaction`):
+        commit on success, else roll back."""
+        with transaction(self.engine) as session:
+            yield session
 
     def close(self) -> None:
         self.engine.dispose()

@@ -9,14 +9,16 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlmodel import Session
+from starlette.concurrency import run_in_threadpool
 
-from app.auth import authenticate
+from app.auth import authenticate, hash_token
 from app.context import AppContext
 from db.models import Operator
 
@@ -42,24 +44,51 @@ def get_session(ctx: ContextDep) -> Iterator[Session]:
 SessionDep = Annotated[Session, Depends(get_session)]
 
 
-def get_current_operator(
+AUTH_CACHE_TTL_S = 2.0
+
+
+def invalidate_auth_cache(ctx: AppContext) -> None:
+    """Forget cached token lookups (call after changing an operator's role/token/disabled)."""
+    ctx.cache.pop("auth", None)
+
+
+def _lookup(ctx: AppContext, token: str) -> Operator | None:
+    with ctx.session() as session:
+        return authenticate(session, token)
+
+
+async def get_current_operator(
     ctx: ContextDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer_scheme)],
 ) -> Operator:
+    """The token's operator. Lookups are cached for :data:`AUTH_CACHE_TTL_S` seconds per
+    process (saves a database read and a thread hop per request); the operator routes
+    invalidate the cache, so a change made through the API applies at once and one made
+    by another process (CLI) within 2 s."""
     if credentials is None or not credentials.credentials:
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
             detail="Authorization: a bearer token is required (Authorization: Bearer <token>)",
             headers={"WWW-Authenticate": "Bearer"},
         )
-    with ctx.session() as session:
-        op = authenticate(session, credentials.credentials)
+    token = credentials.credentials
+    cache: dict = ctx.cache.setdefault("auth", {})
+    key = hash_token(token)
+    hit = cache.get(key)
+    now = time.monotonic()
+    if hit is not None and hit[1] > now:
+        return hit[0]
+    op = await run_in_threadpool(_lookup, ctx, token)
     if op is None:
+        cache.pop(key, None)
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
             detail="Authorization: unknown or disabled token",
             headers={"WWW-Authenticate": "Bearer"},
         )
+    if len(cache) > 1000:
+        cache.clear()
+    cache[key] = (op, now + AUTH_CACHE_TTL_S)
     return op
 
 

@@ -38,6 +38,7 @@ from db.models import Capture, ModelVersion, utcnow
 
 log = logging.getLogger("softgrasp.registry")
 MV = ModelVersion.__table__
+MAX_TRANSLATION_M = 10.0  # a grasp farther than this from the camera is an input error
 
 
 class NoActiveModel(RuntimeError):
@@ -226,12 +227,17 @@ class ModelRegistry:
 
         Returns ``{"pose": [7], "trajectory": [[7], ...], "model_version_id": int}``.
         """
-        from collector.geometry import validate_pose7
+        from collector.geometry import PoseError, validate_pose7
 
         rigid = validate_pose7(rigid_pose7, field="pose")
+        if float(np.linalg.norm(rigid[4:])) > MAX_TRANSLATION_M:
+            raise PoseError(f"translation is {np.linalg.norm(rigid[4:]):.3g} m from the camera, "
+                            f"more than {MAX_TRANSLATION_M} m", "pose")
         model_id, predictor = self.predictor()
         z = self.latent(capture, predictor)
         pose, traj = predictor.predict(rigid, z, method=method)
+        if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(traj))):
+            raise PoseError("the model's prediction is not finite for this pose", "pose")
         return {
             "pose": [float(x) for x in np.asarray(pose).reshape(7)],
             "trajectory": np.asarray(traj, dtype=float).reshape(-1, 7).tolist(),

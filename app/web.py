@@ -20,6 +20,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
+from sqlalchemy.exc import DBAPIError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app import __version__
@@ -149,11 +150,20 @@ def _overflow_handler(_request: Request, exc: OverflowError) -> JSONResponse:
                          "field": None}, status_code=422)
 
 
+def _busy_handler(_request: Request, exc: Exception) -> JSONResponse:
+    text = str(exc)
+    if isinstance(exc, DBAPIError) and "locked" not in text and "busy" not in text.lower():
+        raise exc
+    return JSONResponse({"detail": "database: busy, retry shortly", "field": None},
+                        status_code=503, headers={"Retry-After": "1"})
+
+
 def install_error_handlers(app: FastAPI) -> None:
     from app.auth import AuthError
     from app.services.errors import ServiceError
     from collector.geometry import PoseError
     from db.blobs import BlobError
+    from db.engine import DatabaseBusy
 
     app.add_exception_handler(RequestValidationError, _validation_handler)
     app.add_exception_handler(StarletteHTTPException, _http_handler)
@@ -162,6 +172,8 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(AuthError, _service_handler)
     app.add_exception_handler(BlobError, _service_handler)
     app.add_exception_handler(OverflowError, _overflow_handler)
+    app.add_exception_handler(DatabaseBusy, _busy_handler)
+    app.add_exception_handler(OperationalError, _busy_handler)
 
 
 # --------------------------------------------------------------------------- factory

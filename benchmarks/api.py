@@ -174,7 +174,7 @@ def main(argv=None) -> int:
             t.join()
         wall = time.perf_counter() - t0
         total = args.clients * args.pairs
-        locked = sum("locked" in e for e in errors)
+        locked = sum("locked" in e or e.startswith("503") for e in errors)
         with httpx.Client(base_url=base, headers=headers, timeout=60) as c:
             rows, offset = set(), 0
             while True:
@@ -187,10 +187,10 @@ def main(argv=None) -> int:
         cmed, cp95 = _pct(lat) if lat else (float("nan"), float("nan"))
         print(f"concurrent: {args.clients} clients x {args.pairs} pairs = {total}: "
               f"{len(acked)} acknowledged, {len(missing)} missing after, {len(errors)} errors "
-              f"({locked} 'database is locked')")
+              f"({locked} 'database is locked' / busy)")
         print(f"concurrent: {wall:.2f} s wall, throughput {len(acked) / wall:.0f} pairs/s, "
               f"latency median {cmed:.1f} ms, p95 {cp95:.1f} ms")
-        ok = len(acked) == total and not missing and locked == 0
+        ok = len(acked) == total and not missing and not errors
         print("RESULT:", "ok" if ok else "FAILED")
         return 0 if ok else 1
     finally:

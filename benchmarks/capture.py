@@ -3,7 +3,8 @@ camera-facing normals (``collector.scene.frame_to_cloud``), budget ≤ 60 ms (DE
 
 Prints median and p95 of
 
-* ``frame_to_cloud`` (default lims, 3 mm voxels, image-space normals) — the budgeted path;
+* ``frame_to_cloud`` (default lims, 3 mm voxels, image-space normals with PCA at depth
+  steps) — the budgeted path;
 * the same with PCA normals (``normals="pca"``);
 * the reference, measured in the same run on the same frames: the standard open3d
   pipeline ``create_from_depth_image`` → ``crop`` (same lims) → ``voxel_down_sample`` →

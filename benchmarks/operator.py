@@ -12,7 +12,7 @@
 A real ``viser.ViserServer`` and a real websocket client (the viser protocol, messages
 drained in a thread) stand in for the browser, so what is timed is exactly the server's
 work. Usage: ``python benchmarks/operator.py [--data-dir DIR] [--repeats N]``; with a
-data dir that has an active model the preview is timed too.
+data dir that has an active model, or with ``--tiny-model``, the CFM preview is timed too.
 """
 
 from __future__ import annotations
@@ -54,6 +54,14 @@ class DrainingClient:
         self.received = 0
         self._t = threading.Thread(target=self._drain, daemon=True)
         self._t.start()
+        # viser counts a client as connected after its first camera message
+        import msgspec
+
+        self.ws.send(msgspec.msgpack.encode({
+            "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
+            "position": (0.5, 0.5, 0.5), "fov": 1.0, "near": 0.01, "far": 100.0,
+            "image_height": 720, "image_width": 1280, "look_at": (0.0, 0.0, 0.0),
+            "up_direction": (0.0, 0.0, 1.0)}))
 
     def _drain(self) -> None:
         try:
@@ -69,7 +77,10 @@ class DrainingClient:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data-dir", type=Path, default=None)
-    ap.add_argument("--repeats", type=int, default=5, help="captures (each 20 selections)")
+    ap.add_argument("--repeats", type=int, default=3, help="captures (each 20 selections)")
+    ap.add_argument("--tiny-model", action="store_true",
+                    help="train a tiny AE + CFM on the benchmark's own pairs (≈ 20 s) so the "
+                         "preview path is timed with a real model")
     args = ap.parse_args(argv)
 
     import torch
@@ -105,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         objects = ["005_tomato_soup_can", "003_cracker_box", "025_mug", "013_apple",
                    "006_mustard_bottle"]
         cap_ms, cap_ref, sel_ms, sel_ref, sld_ms, sld_ref = [], [], [], [], [], []
+        giz_ms: list[float] = []
+        captures = []
         for k in range(args.repeats):
             name = objects[k % len(objects)]
             view.capture_panel.object.value = name
@@ -117,15 +130,33 @@ def main(argv: list[str] | None = None) -> int:
             view.do_capture()
             view.client.flush()
             cap_ms.append((time.perf_counter() - t0) * 1000)
+            captures.append(view.session.capture)
+            for i in range(min(4, len(view.session.proposals))):  # pairs for --tiny-model
+                view.session.select(i)
+                view.session.set_field("depth", 0.005 * (i + 1))
+                view.session.save()
+        if args.tiny_model and not has_model:
+            sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+            from tests.integration.worker_helpers import register_tiny_models
+
+            register_tiny_models(ctx, n=1, cfm_epochs=10)
+            station.registry.invalidate()
+            has_model = station.registry.active() is not None
+            print(f"trained a tiny model on {len(captures) * 4} pairs; active: {has_model}")
+        for cap in captures:
+            view.session.current.set(view.session.operator.id, cap.id)
+            view.session.resume()
+            view.render_capture()
             n = len(view.session.proposals)
             for i in range(min(n, 20)):
                 t0 = time.perf_counter()
                 view.do_select(i)
                 view.client.flush()
                 sel_ms.append((time.perf_counter() - t0) * 1000)
+                giz_ms.append(view.timings["render_selection"])
                 t0 = time.perf_counter()
                 if has_model:
-                    station.registry.preview(view.session.capture, view.session.rigid_pose.to_list())
+                    station.registry.preview(cap, view.session.rigid_pose.to_list())
                 else:
                     view.scene.gizmo.position = (0.001 * i, 0.0, 0.0)
                 sel_ref.append((time.perf_counter() - t0) * 1000)
@@ -140,7 +171,13 @@ def main(argv: list[str] | None = None) -> int:
                 view.client.flush()
                 sld_ref.append((time.perf_counter() - t0) * 1000)
         _report("capture -> scene sent", cap_ms, cap_ref, 1500.0)
-        _report("selection -> preview sent", sel_ms, sel_ref, 50.0)
+        over = [a - b for a, b in zip(cap_ms, cap_ref, strict=True)]
+        print(f"  station overhead of a capture (total − camera+proposer reference): median "
+              f"{statistics.median(over):.0f} ms")
+        _report("selection -> preview sent" + (" (CFM)" if has_model else " (no model)"),
+                sel_ms, sel_ref, 50.0)
+        print(f"  of which selection -> gizmo + meshes sent (before the ODE solve): median "
+              f"{statistics.median(giz_ms):.2f} ms, p95 {_pct(giz_ms, 95):.2f} ms")
         _report("slider -> gizmo sent", sld_ms, sld_ref, 30.0)
         print(f"messages received by the client: {client.received}")
     finally:

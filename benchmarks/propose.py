@@ -31,13 +31,15 @@ class _LoopDetector(AntipodalDetector):
         return super().get_grasp(*args, **kw)
 
 
-def _time(fn, repeats: int) -> np.ndarray:
-    out = []
+def _time(fn, repeats: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall-clock and process-CPU seconds per call (CPU time shows the cost on a shared box)."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        out.append(time.perf_counter() - t0)
-    return np.asarray(out)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return np.asarray(wall), np.asarray(cpu)
 
 
 def main() -> None:
@@ -47,21 +49,24 @@ def main() -> None:
     args = ap.parse_args()
     frames = [(name, render_scene(make_scene([name], seed=seed))) for name, seed in SCENES]
     fast, slow = AntipodalDetector(), _LoopDetector()
-    all_fast, all_slow = [], []
-    print(f"{'scene':24s} {'n':>3} {'median ms':>10} {'p95 ms':>8} {'ref median ms':>14} {'ratio':>6}")
+    all_fast, all_slow, all_cpu = [], [], []
+    print(f"{'scene':24s} {'n':>3} {'median ms':>10} {'p95 ms':>8} {'cpu ms':>7} "
+          f"{'ref median ms':>14} {'ratio':>6}")
     for name, frame in frames:
         propose_for_frame(frame, fast, top=20)  # warm-up (imports, caches)
         gg = propose_for_frame(frame, fast, top=20)
-        t_fast = _time(lambda f=frame: propose_for_frame(f, fast, top=20), args.repeats)
-        t_slow = _time(lambda f=frame: propose_for_frame(f, slow, top=20), args.ref_repeats)
+        t_fast, c_fast = _time(lambda f=frame: propose_for_frame(f, fast, top=20), args.repeats)
+        t_slow, _ = _time(lambda f=frame: propose_for_frame(f, slow, top=20), args.ref_repeats)
         all_fast.append(t_fast)
         all_slow.append(t_slow)
+        all_cpu.append(c_fast)
         print(f"{name:24s} {len(gg):3d} {np.median(t_fast) * 1e3:10.0f} "
-              f"{np.percentile(t_fast, 95) * 1e3:8.0f} {np.median(t_slow) * 1e3:14.0f} "
-              f"{np.median(t_slow) / np.median(t_fast):6.1f}x")
+              f"{np.percentile(t_fast, 95) * 1e3:8.0f} {np.median(c_fast) * 1e3:7.0f} "
+              f"{np.median(t_slow) * 1e3:14.0f} {np.median(t_slow) / np.median(t_fast):6.1f}x")
     f, s = np.concatenate(all_fast), np.concatenate(all_slow)
+    c = np.concatenate(all_cpu)
     print(f"{'all scenes':24s} {'':3s} {np.median(f) * 1e3:10.0f} {np.percentile(f, 95) * 1e3:8.0f} "
-          f"{np.median(s) * 1e3:14.0f} {np.median(s) / np.median(f):6.1f}x")
+          f"{np.median(c) * 1e3:7.0f} {np.median(s) * 1e3:14.0f} {np.median(s) / np.median(f):6.1f}x")
     print(f"budget 1000 ms: {'OK' if np.percentile(f, 95) <= 1.0 else 'OVER'} (p95)")
 
 

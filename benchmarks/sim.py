@@ -49,13 +49,14 @@ def main() -> None:
     a = ap.parse_args()
     jobs = workload(a.n)
     run_job(jobs[0])  # warm caches (meshes, convex pieces)
-    times = []
+    times, cpu = [], []
     t0 = time.perf_counter()
     ok = 0
     for j in jobs:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         ok += run_job(j).success
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     single = time.perf_counter() - t0
     t0 = time.perf_counter()
     res = run_trials(jobs, workers=a.workers)
@@ -65,6 +66,10 @@ def main() -> None:
     print(f"trials: {a.n} ({ok} successes)")
     print(f"single process: median {np.median(ms):.1f} ms/trial, p95 {np.percentile(ms, 95):.1f} ms, "
           f"{a.n / single:.1f} trials/s")
+    cpu_ms = np.array(cpu) * 1000
+    print(f"single process CPU time: median {np.median(cpu_ms):.1f} ms/trial, mean "
+          f"{cpu_ms.mean():.1f} ms -> CPU-bound bound for {a.workers} free cores: "
+          f"{a.workers * 1000 / cpu_ms.mean():.1f} trials/s (wall figures depend on machine load)")
     print(f"pool ({a.workers} workers): {a.n / pool:.1f} trials/s "
           f"(ratio vs single {single / pool:.2f}x; target >= 10 trials/s)")
 

@@ -38,6 +38,7 @@ DEFAULT_LIMS: Lims = (-0.20, 0.20, -0.16, 0.16, 0.10, 0.75)
 optical axis, 10–75 cm deep — the table and objects of a top-down view from 0.35–0.6 m."""
 DEFAULT_VOXEL = 0.003  # m
 DEFAULT_KNN = 20
+CONTOUR_KNN = 12  # neighbours for the PCA normals of contour voxels
 NORMAL_STENCIL = 1.5  # image-normal stencil half-width, in voxels
 
 
@@ -240,7 +241,7 @@ def _image_normals_planar(
     nx = dvy * duz - dvz * duy
     ny = dvz * dux - dvx * duz
     nz = dvx * duy - dvy * dux
-    nx[jump] = np.nan
+    nx[jump] = np.nan  # only nx: callers tell a step (nx NaN, ny finite) from invalid pixels
     out[0][c], out[1][c], out[2][c] = nx, ny, nz
     return out[0], out[1], out[2]
 
@@ -260,8 +261,9 @@ def frame_to_cloud(
     ``normals``: ``True``/``"image"`` (default, fast) — image-space normals
     (:func:`image_normals`, stencil half-width :data:`NORMAL_STENCIL` voxels, in pixels at
     the median depth; stencils may use valid pixels outside the crop) summed over each
-    voxel's pixels and normalised; a voxel without any valid stencil (at an invalid
-    border) gets the ray direction towards the camera, ``−p/|p|``; ``"pca"`` — PCA of
+    voxel's pixels and normalised; a voxel with a stencil across a depth step (steep
+    sides, silhouettes) or without any valid stencil gets a PCA normal (:func:`pca_normals_at`, ``knn``
+    neighbours within 3 voxels); ``"pca"`` — PCA of
     ``knn`` neighbours (:func:`estimate_normals`); ``False`` — none.
     """
     mode = "image" if normals is True else normals
@@ -301,6 +303,10 @@ def frame_to_cloud(
         z_med = float(np.median(z[:: max(1, len(z) // 5000)]))
         step = max(1, round(NORMAL_STENCIL * (voxel or 0.002) * intr.fx / max(z_med, 1e-3)))
         planes = _image_normals_planar(px, py, zimg, step)
+        # a stencil across a step leaves NaN in nx; NaN from an invalid neighbour too —
+        # only the former marks a contour voxel (PCA below)
+        finite_y = np.isfinite(planes[1].reshape(-1)[ii])
+        jump_pix = ~np.isfinite(planes[0].reshape(-1)[ii]) & finite_y
         n_pix = [np.nan_to_num(p.reshape(-1)[ii], copy=False) for p in planes]
         # pixels whose stencil is invalid contribute 0 to their voxel's sum
     if voxel is not None and len(ii):
@@ -311,29 +317,41 @@ def frame_to_cloud(
             return np.bincount(inv, weights=c, minlength=m)
 
         pts = (np.stack([vsum(x), vsum(y), vsum(z)], axis=1) / cnt[:, None]).astype(np.float32)
-        # colour: r and g packed into one exact float64 sum (each < 2^21 · 255 < 2^29)
-        rg = rgb[:, 0].astype(np.float64) + rgb[:, 1].astype(np.float64) * 2.0**30
-        rg_sum = vsum(rg)
-        g_sum = np.floor(rg_sum / 2.0**30)
-        cols = np.stack([rg_sum - g_sum * 2.0**30, g_sum, vsum(rgb[:, 2])], axis=1)
-        cols = (cols / (255.0 * cnt[:, None])).astype(np.float32)
+        cols = _voxel_colour_means(rgb, inv, m, cnt)
         if labels is not None:
             lab = np.zeros(m, dtype=labels.dtype)
             lab[inv] = labels
             labels = lab
         if n_pix is not None:
             n_sum = np.stack([vsum(c) for c in n_pix], axis=1).astype(np.float32)
+            contour = np.bincount(inv, weights=jump_pix, minlength=m) > 0
+            n_sum[contour] = 0.0  # → PCA normal in _finish_normals
     else:
         pts = np.stack([x, y, z], axis=1)
         cols = rgb.astype(np.float32) * np.float32(1 / 255)
         if n_pix is not None:
             n_sum = np.stack(n_pix, axis=1)
+            n_sum[jump_pix] = 0.0
     nrm = None
     if mode == "image" and n_pix is not None:
-        nrm = _finish_normals(pts, n_sum)
+        nrm = _finish_normals(pts, n_sum, 3.0 * (voxel or 0.002), knn)
     elif mode == "pca" or (mode == "image" and len(pts) == 0):
         nrm = estimate_normals(pts, 3.0 * (voxel or 0.002), knn)
     return PointCloud(pts, cols, nrm, labels)
+
+
+def _voxel_colour_means(rgb: np.ndarray, inv: np.ndarray, m: int, cnt: np.ndarray) -> np.ndarray:
+    """Mean colour in [0, 1] per voxel. The three 8-bit channels are packed into one
+    float64, ``r + g·2^17 + b·2^34``, whose bincount sum is exact while a voxel holds at
+    most 514 pixels (255 · 514 < 2^17; total < 2^53); larger voxels sum per channel."""
+    if int(cnt.max()) <= 514:
+        packed = rgb.astype(np.int64) @ np.array([1, 1 << 17, 1 << 34], dtype=np.int64)
+        tot = np.bincount(inv, weights=packed.astype(np.float64), minlength=m).astype(np.int64)
+        sums = np.stack([tot & 0x1FFFF, (tot >> 17) & 0x1FFFF, tot >> 34], axis=1)
+    else:
+        sums = np.stack([np.bincount(inv, weights=rgb[:, j], minlength=m) for j in range(3)],
+                        axis=1)
+    return (sums / (255.0 * cnt[:, None])).astype(np.float32)
 
 
 def _voxel_index(
@@ -362,18 +380,50 @@ def _voxel_index(
     return inv, len(uniq)
 
 
-def _finish_normals(pts: np.ndarray, n_sum: np.ndarray) -> np.ndarray:
-    """Normalise summed normals and orient them to the camera; −p/|p| where none is valid."""
+def _finish_normals(pts: np.ndarray, n_sum: np.ndarray, radius: float, knn: int) -> np.ndarray:
+    """Normalise summed normals and orient them to the camera; voxels without a valid
+    stencil (steep sides, silhouettes) get PCA normals of their neighbourhood."""
     norm = np.linalg.norm(n_sum, axis=1)
     ok = norm > 1e-12
     n = np.empty_like(n_sum)
     n[ok] = n_sum[ok] / norm[ok, None]
     if not np.all(ok):
-        p = pts[~ok]
-        n[~ok] = -p / np.maximum(np.linalg.norm(p, axis=1, keepdims=True), 1e-9)
+        n[~ok] = pca_normals_at(pts, np.flatnonzero(~ok), radius, min(knn, CONTOUR_KNN))
     flip = np.einsum("ij,ij->i", n, pts) > 0
     n[flip] *= -1
     return n.astype(np.float32)
+
+
+def pca_normals_at(points: np.ndarray, index: np.ndarray, radius: float, knn: int = DEFAULT_KNN
+                   ) -> np.ndarray:
+    """PCA normals (smallest-eigenvalue direction of the neighbour covariance, up to ``knn``
+    neighbours within ``radius``) of ``points[index]``; −p/|p| where fewer than 3 neighbours."""
+    from scipy.spatial import cKDTree
+
+    q = points[index].astype(np.float64)
+    out = -q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-9)
+    if len(index) == 0 or len(points) < 3:
+        return out.astype(np.float32)
+    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)  # faster build
+    k = min(knn, len(points))
+    dist, nb = tree.query(q, k=k, distance_upper_bound=radius)
+    found = np.isfinite(dist)
+    nb = np.where(found, nb, 0)
+    w = found.astype(np.float64)
+    cnt = w.sum(axis=1)
+    c = [points[nb, j].astype(np.float64) for j in range(3)]  # (m, k) each
+    d = []
+    for cj in c:
+        mean = (cj * w).sum(axis=1) / np.maximum(cnt, 1)
+        d.append((cj - mean[:, None]) * w)
+    cov = np.empty((len(q), 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            cov[:, i, j] = cov[:, j, i] = (d[i] * d[j]).sum(axis=1)
+    _, vecs = np.linalg.eigh(cov)
+    good = cnt >= 3
+    out[good] = vecs[good, :, 0]
+    return out.astype(np.float32)
 
 
 # --------------------------------------------------------------------------- table

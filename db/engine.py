@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -126,15 +127,44 @@ def write_session(engine: Engine) -> Session:
     return Session(engine, expire_on_commit=False)
 
 
+_writer_locks: dict[str, threading.Lock] = {}
+_writer_locks_guard = threading.Lock()
+WRITER_LOCK_TIMEOUT_S = 30.0
+
+
+class DatabaseBusy(RuntimeError):
+    """No write slot within the timeout (the database is overloaded); retry later."""
+
+
+def _writer_lock(engine: Engine) -> threading.Lock:
+    key = engine.url.render_as_string(hide_password=False)
+    with _writer_locks_guard:
+        return _writer_locks.setdefault(key, threading.Lock())
+
+
 @contextlib.contextmanager
 def transaction(engine: Engine, immediate: bool = True) -> Iterator[Session]:
-    """``with transaction(engine) as s:`` — commit on success, roll back on any exception."""
-    session = write_session(engine) if immediate else read_session(engine)
+    """``with transaction(engine) as s:`` — commit on success, roll back on any exception.
+
+    On SQLite, immediate transactions of one process also queue on a per-database
+    in-process lock before ``BEGIN IMMEDIATE``: threads then wait their turn instead of
+    polling SQLite's busy handler, which under many concurrent writers can starve one past
+    ``busy_timeout`` ("database is locked"). Other processes (the worker) still wait via
+    ``busy_timeout``.
+    """
+    lock = _writer_lock(engine) if immediate and is_sqlite(engine) else None
+    if lock is not None and not lock.acquire(timeout=WRITER_LOCK_TIMEOUT_S):
+        raise DatabaseBusy(f"database: no write slot within {WRITER_LOCK_TIMEOUT_S:g} s")
     try:
-        with session.begin():
-            yield session
+        session = write_session(engine) if immediate else read_session(engine)
+        try:
+            with session.begin():
+                yield session
+        finally:
+            session.close()
     finally:
-        session.close()
+        if lock is not None:
+            lock.release()
 
 
 # --------------------------------------------------------------------------- migrations

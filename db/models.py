@@ -174,3 +174,8 @@ class TrainingJob(SQLModel, table=True):
     created_at: datetime = _ts(index=True)
     started_at: datetime | None = _ts(nullable=True)
     finished_at: datetime | None = _ts(nullable=True)
+
+
+from db.validation import install as _install_pose_validation  # noqa: E402
+
+_install_pose_validation()

@@ -113,7 +113,7 @@ def architecture(path: Path) -> None:
             ax.text((a[0] + b[0]) / 2, (a[1] + b[1]) / 2 + 0.8, text, fontsize=7,
                     ha="center", color="#333")
 
-    box(2, 48, 22, 13, "Browser: dashboard", "static/ (HTML+JS)\ncharts, jobs, models,\nExport button", "#eef5ff")
+    box(2, 48, 22, 13, "Browser: dashboard", "static/ (HTML+JS)\ndataset, training,\nmodels, evaluation", "#eef5ff")
     box(2, 30, 22, 13, "Browser: operator page", "viser client (WebGL)\npoint cloud, gizmo,\nproposals, preview", "#eef5ff")
     box(32, 30, 34, 31, "softgrasp serve (one process)",
         "FastAPI + uvicorn  :8000\n  REST /api/v1, SSE, dashboard\n\n"

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from app.cli import CLIError
     from app.config import get_settings
     from collector.camera import ReplayError, ReplayFolder
-    from collector.grasping import AnyGraspUnavailable, proposer_from_settings, propose_for_frame
+    from collector.grasping import AnyGraspUnavailable, propose_for_frame, proposer_from_settings
 
     if not 1 <= args.top <= 1000:
         raise CLIError(f"--top: must be 1..1000, got {args.top}")

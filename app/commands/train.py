@@ -185,10 +185,13 @@ def run_ae(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
+        def mm(v):
+            return "n/a" if v is None else f"{v:.1f} mm"
+
         print(
             f"autoencoder → {args.out}: {metrics['n_images']} images, {metrics['epochs_run']} epochs "
-            f"(best {metrics['best_epoch']}), val masked RMSE {metrics['val_rmse_mm']:.1f} mm "
-            f"(latents shuffled: {metrics['val_rmse_shuffled_mm'] or float('nan'):.1f} mm), {metrics['time_s']:.0f} s"
+            f"(best {metrics['best_epoch']}), val masked RMSE {mm(metrics['val_rmse_mm'])} "
+            f"(latents shuffled: {mm(metrics['val_rmse_shuffled_mm'])}), {metrics['time_s']:.0f} s"
         )
     return 0
 

@@ -43,6 +43,7 @@ class ClientView:
         self.timings: dict[str, float] = {}
         self._busy = threading.Lock()
         self.panels_built = threading.Event()
+        self._last_model_error = ""
         self.login = LoginPanel(self, prefill=station.prefill_token or "")
 
     # ------------------------------------------------------------------ helpers
@@ -153,17 +154,28 @@ class ClientView:
 
     def do_select(self, index: int) -> None:
         def go() -> None:
-            self.session.select(index)
-            self.render_selection()
+            self.session.select(index, preview=False)
+            self._selected_then_preview()
 
         self._run("select", go)
 
     def do_next(self, step: int) -> None:
         def go() -> None:
-            self.session.select_next(step)
-            self.render_selection()
+            self.session.select_next(step, preview=False)
+            self._selected_then_preview()
 
         self._run("select", go)
+
+    def _selected_then_preview(self) -> None:
+        """Send the selection (gizmo, meshes) at once, then solve and send the preview."""
+        self.render_selection()
+        self.client.flush()
+        self.session.refresh_preview()
+        self.render_preview()
+        p = self.session.preview
+        if p is not None and p.status == "error" and p.message != self._last_model_error:
+            self._last_model_error = p.message  # once per failure, not on every selection
+            self.notify("Model failed to load", p.message, "red", 8.0)
 
     def do_slider(self, name: str, value: float) -> None:
         def go() -> None:
@@ -259,7 +271,7 @@ class ClientView:
         cloud = frame_to_cloud(s.frame, normals=False)
         t_bc = Pose.from_array7(s.capture.T_base_camera)
         self.scene.show_capture(t_bc, cloud.points, cloud.colors, s.proposals,
-                                on_click=self._on_mesh_click)
+                                on_click=self._on_mesh_click, on_gizmo=self.on_gizmo)
         self.scene.look_at_capture(t_bc, cloud.points)
         objects = getattr(getattr(s.frame, "scene_spec", None), "objects", None)
         obj = objects[0].name if objects else None
@@ -270,8 +282,8 @@ class ClientView:
         self.preview_panel.render(None)
         self.render_buttons()
         if s.proposals:
-            s.select(0)
-            self.render_selection()
+            s.select(0, preview=False)
+            self._selected_then_preview()
 
     def _on_mesh_click(self, rank: int, event: Any) -> None:
         idx = next((i for i, p in enumerate(self.session.proposals) if p.rank == rank), None)
@@ -282,8 +294,8 @@ class ClientView:
         s = self.session
         assert s.selected is not None
         t0 = time.perf_counter()
-        self.scene.show_selection(s.selected, s.rigid_pose, s.offsets, self.on_gizmo)
-        self.proposals_panel.render(s.proposals, s.selected)
+        self.scene.show_selection(s.selected, s.rigid_pose, s.offsets)
+        self.proposals_panel.select(s.selected)
         self.adjust_panel.enable(True)
         self.adjust_panel.render(s.offsets)
         self.render_preview()
@@ -303,6 +315,7 @@ class ClientView:
         ok = p is not None and p.status == "ok"
         self.scene.show_preview(p.pose if ok and not hidden else None,
                                 p.trajectory if ok and not hidden else None)
+        self.scene.set_adjustable(not s.blind)
         self.preview_panel.render(p, hidden)
 
     def render_buttons(self, message: str = "") -> None:

@@ -9,7 +9,7 @@ Scene tree (all client-scoped, so tabs never share a gizmo)::
     /capture/rigid                frame at the selected rigid pose G_r
     /capture/rigid/grasp          transform gizmo = the nudge N (local axes = grasp frame)
     /capture/rigid/grasp/finray   Fin-ray gripper mesh, green (moves with the gizmo)
-    /capture/preview/finray       CFM prediction, cyan;  /capture/preview/flow: ODE path
+    /capture/preview              CFM prediction, cyan;  /capture/flow: the ODE path
     /capture/anim/finray          execution animation (pre-grasp → grasp → lift → hold)
 """
 
@@ -64,13 +64,20 @@ class SceneView:
         self.proposal_handles: list[Any] = []
         self.gizmo: Any = None
         self.rigid_frame: Any = None
+        self.finray: Any = None
+        self.preview_mesh: Any = None
+        self.flow: Any = None
+        self._highlight: int | None = None
         self._anim_stop = threading.Event()
-        self._preview: list[Any] = []
 
     # ---------------------------------------------------------------- capture
     def show_capture(self, T_base_camera: Pose, points: np.ndarray, colors: np.ndarray,
-                     proposals: list[Any], on_click=None) -> None:
-        """Cloud + all proposals (faint); removes the previous capture's nodes."""
+                     proposals: list[Any], on_click=None, on_gizmo=None) -> None:
+        """Cloud + all proposals (faint) + the (hidden) gizmo, Fin-ray and preview meshes.
+
+        Everything that a selection changes is created here once per capture, so that a
+        selection only sends poses and opacities (no mesh buffers).
+        """
         self.clear()
         q, t = _wxyz_xyz(T_base_camera)
         self.scene.add_frame("/capture", show_axes=False, wxyz=q, position=t)
@@ -80,14 +87,25 @@ class SceneView:
         self.proposal_handles = []
         for p in proposals:
             verts, faces = _rigid_mesh(int(round(p.width * 1000)))
-            pose = Pose.from_array7(p.pose)
-            q, t = _wxyz_xyz(pose)
+            q, t = _wxyz_xyz(Pose.from_array7(p.pose))
             h = self.scene.add_mesh_simple(
                 f"/capture/proposals/p{p.rank}", verts, faces, color=MAGENTA,
                 opacity=FAINT, wxyz=q, position=t, cast_shadow=False, receive_shadow=False)
             if on_click is not None:
                 h.on_click(functools.partial(on_click, p.rank))
             self.proposal_handles.append(h)
+        self.rigid_frame = self.scene.add_frame("/capture/rigid", show_axes=False, visible=False)
+        self.gizmo = self.scene.add_transform_controls(
+            "/capture/rigid/grasp", scale=0.09, line_width=2.0, depth_test=False)
+        if on_gizmo is not None:
+            self.gizmo.on_update(on_gizmo)
+        verts, faces = _finray_mesh()
+        self.finray = self.scene.add_mesh_simple(
+            "/capture/rigid/grasp/finray", verts, faces, color=GREEN, opacity=0.6,
+            cast_shadow=False, receive_shadow=False)
+        self.preview_mesh = self.scene.add_mesh_simple(
+            "/capture/preview", verts, faces, color=CYAN, opacity=0.5, visible=False,
+            cast_shadow=False, receive_shadow=False)
 
     def look_at_capture(self, T_base_camera: Pose, points: np.ndarray,
                         distance: float = 0.45) -> None:
@@ -107,29 +125,28 @@ class SceneView:
 
     def clear(self) -> None:
         self.stop_animation()
-        self.gizmo = None
-        self.rigid_frame = None
+        self.gizmo = self.rigid_frame = self.finray = self.preview_mesh = self.flow = None
         self.proposal_handles = []
-        self._preview = []
+        self._highlight = None
         with contextlib.suppress(Exception):  # a disconnected client
             self.scene.reset()
 
     # ---------------------------------------------------------------- selection
-    def show_selection(self, index: int, rigid: Pose, offsets: Offsets, on_gizmo) -> None:
-        """Highlight proposal ``index``; (re)mount the gizmo + Fin-ray mesh at G_r @ N."""
-        for i, h in enumerate(self.proposal_handles):
-            h.opacity = BRIGHT if i == index else FAINT
-        q, t = _wxyz_xyz(rigid)
-        self.rigid_frame = self.scene.add_frame("/capture/rigid", show_axes=False, wxyz=q,
-                                                position=t)
-        self.gizmo = self.scene.add_transform_controls(
-            "/capture/rigid/grasp", scale=0.09, line_width=2.0, depth_test=False,
-            wxyz=tuple(local_wxyz(offsets)),
-            position=(offsets.depth, offsets.lateral, offsets.height))
-        self.gizmo.on_update(on_gizmo)
-        verts, faces = _finray_mesh()
-        self.scene.add_mesh_simple("/capture/rigid/grasp/finray", verts, faces, color=GREEN,
-                                   opacity=0.6, cast_shadow=False, receive_shadow=False)
+    def show_selection(self, index: int, rigid: Pose, offsets: Offsets) -> None:
+        """Highlight proposal ``index``; move the rigid frame to G_r and the gizmo to N."""
+        if self.rigid_frame is None:
+            return
+        with self.client.atomic():
+            if self._highlight is not None and self._highlight < len(self.proposal_handles):
+                self.proposal_handles[self._highlight].opacity = FAINT
+            if index < len(self.proposal_handles):
+                self.proposal_handles[index].opacity = BRIGHT
+            self._highlight = index
+            q, t = _wxyz_xyz(rigid)
+            self.rigid_frame.wxyz = q
+            self.rigid_frame.position = t
+            self.set_gizmo(offsets)
+            self.rigid_frame.visible = True
 
     def set_gizmo(self, offsets: Offsets) -> None:
         """Move the gizmo to the nudge (does not fire the gizmo's on_update)."""
@@ -138,24 +155,33 @@ class SceneView:
         self.gizmo.wxyz = tuple(map(float, local_wxyz(offsets)))
         self.gizmo.position = (offsets.depth, offsets.lateral, offsets.height)
 
+    def set_adjustable(self, on: bool) -> None:
+        """Show or hide the gizmo and the green gripper (hidden in blind A/B mode)."""
+        if self.gizmo is not None:
+            self.gizmo.visible = on
+            self.finray.visible = on
+
     # ---------------------------------------------------------------- preview
     def show_preview(self, pose: Pose | None, trajectory: np.ndarray | None) -> None:
-        """Cyan gripper at the CFM pose and its flow path; None removes them."""
-        for h in self._preview:
-            h.remove()
-        self._preview = []
-        if pose is None:
+        """Cyan gripper at the CFM pose and its flow path (ODE positions); None hides."""
+        if self.preview_mesh is None:
             return
-        verts, faces = _finray_mesh()
+        if self.flow is not None:
+            self.flow.remove()
+            self.flow = None
+        if pose is None:
+            self.preview_mesh.visible = False
+            return
         q, t = _wxyz_xyz(pose)
-        self._preview.append(self.scene.add_mesh_simple("/capture/preview/finray", verts, faces, color=CYAN,
-                                   opacity=0.55, wxyz=q, position=t, cast_shadow=False,
-                                   receive_shadow=False))
+        with self.client.atomic():
+            self.preview_mesh.wxyz = q
+            self.preview_mesh.position = t
+            self.preview_mesh.visible = True
         if trajectory is not None and len(trajectory) >= 2:
             pts = np.asarray(trajectory, np.float32)[:, 4:7]
             segs = np.stack([pts[:-1], pts[1:]], axis=1)
-            self._preview.append(self.scene.add_line_segments(
-                "/capture/preview/flow", segs, CYAN, thickness=0.002))
+            self.flow = self.scene.add_line_segments("/capture/flow", segs, CYAN,
+                                                     thickness=0.002)
 
     # ---------------------------------------------------------------- execution
     def animate(self, waypoints: list[tuple[float, str, list[float]]], fps: float = 30.0,

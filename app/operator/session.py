@@ -274,8 +274,9 @@ class OperatorSession:
             raise StationError("Select a proposal first.", "No selection")
         return self.proposals[self.selected]
 
-    def select(self, index: int) -> Any:
-        """Select proposal ``index`` (0 = best): offsets reset, preview recomputed."""
+    def select(self, index: int, preview: bool = True) -> Any:
+        """Select proposal ``index`` (0 = best): offsets reset, preview recomputed (unless
+        ``preview=False``: then the caller calls :meth:`refresh_preview` itself)."""
         self._require_capture()
         if not 0 <= index < len(self.proposals):
             raise StationError(f"No proposal #{index + 1} (there are {len(self.proposals)}).",
@@ -284,15 +285,17 @@ class OperatorSession:
         self.offsets = Offsets()
         self.pending = None
         self.stage = Stage.SELECTED
-        self.refresh_preview()
+        self.preview = None
+        if preview:
+            self.refresh_preview()
         return self.proposals[index]
 
-    def select_next(self, step: int = 1) -> Any:
+    def select_next(self, step: int = 1, preview: bool = True) -> Any:
         self._require_capture()
         if not self.proposals:
             raise StationError("This capture has no proposals.", "No selection")
         start = -1 if self.selected is None and step > 0 else (self.selected or 0)
-        return self.select((start + step) % len(self.proposals))
+        return self.select((start + step) % len(self.proposals), preview=preview)
 
     @property
     def rigid_pose(self) -> Pose:

@@ -102,6 +102,7 @@ class JobRun:
     _history: list[dict[str, Any]] = field(default_factory=list)
     _stage_start: dict[str, float] = field(default_factory=dict)
     _stride: dict[str, int] = field(default_factory=dict)
+    _count: dict[str, int] = field(default_factory=dict)
     _last_write: float = 0.0
     _last_cancel_check: float = 0.0
     _cancel_seen: bool = False
@@ -147,13 +148,14 @@ class JobRun:
         if len(point) == 2:  # no finite loss: nothing to plot
             return
         self._history.append(point)
-        same = [p for p in self._history if p["stage"] == stage]
-        if len(same) > self.max_history:  # unknown epoch count: double the stride
+        count = self._count[stage] = self._count.get(stage, 0) + 1
+        if count > self.max_history + 2:  # (+ first and last) unknown epochs: double stride
             stride *= 2
             self._stride[stage] = stride
             self._history = [p for p in self._history
                              if p["stage"] != stage or p["epoch"] % stride == 0
                              or p["epoch"] == 1]
+            self._count[stage] = sum(1 for p in self._history if p["stage"] == stage)
 
     def flush(self) -> None:
         if not self._dirty:

@@ -39,18 +39,30 @@ def capture_realsense(
     T_base_camera: Pose | None = None, width: int = 640, height: int = 480, fps: int = 30,
     warmup: int = 5, timeout_ms: int = 5000,
 ) -> CapturedFrame:
+    """One aligned depth + colour frame from the first connected RealSense."""
     rs = import_pyrealsense2()
     if len(rs.context().query_devices()) == 0:
         raise CameraError("camera=realsense: no RealSense device connected (check the USB 3 "
                           "cable and `rs-enumerate-devices`), or set SOFTGRASP_CAMERA=synthetic")
-    pipe = rs.pipeline()
+    return grab_frame(rs, None, T_base_camera, width, height, fps, warmup, timeout_ms,
+                      source="realsense")
+
+
+def grab_frame(
+    rs, ctx=None, T_base_camera: Pose | None = None, width: int = 640, height: int = 480,
+    fps: int = 30, warmup: int = 5, timeout_ms: int = 5000, source: str = "realsense",
+) -> CapturedFrame:
+    """The capture sequence, written once against the pyrealsense2 API: ``rs`` is the real
+    module or :mod:`collector.camera.rs` (with ``ctx`` from
+    :func:`collector.camera.make_context`) — the same code runs on both."""
+    pipe = rs.pipeline(ctx) if ctx is not None else rs.pipeline()
     cfg = rs.config()
     cfg.enable_stream(rs.stream.depth, width, height, rs.format.z16, fps)
     cfg.enable_stream(rs.stream.color, width, height, rs.format.rgb8, fps)
     try:
         profile = pipe.start(cfg)
     except RuntimeError as exc:
-        raise CameraError(f"camera=realsense: could not start streaming: {exc}") from None
+        raise CameraError(f"camera={source}: could not start streaming: {exc}") from None
     try:
         scale = profile.get_device().first_depth_sensor().get_depth_scale()
         intr = Intrinsics.from_rs(
@@ -64,9 +76,9 @@ def capture_realsense(
         cf = frames.get_color_frame()
         color = np.array(np.asanyarray(cf.get_data()), dtype=np.uint8) if cf else None
     except RuntimeError as exc:
-        raise CameraError(f"camera=realsense: no frames: {exc}") from None
+        raise CameraError(f"camera={source}: no frames: {exc}") from None
     finally:
         pipe.stop()
     return CapturedFrame(depth=depth, color=color, intrinsics=intr, depth_scale=float(scale),
                          T_base_camera=T_base_camera or DEFAULT_T_BASE_CAMERA, scene_spec=None,
-                         source="realsense")
+                         source=source)

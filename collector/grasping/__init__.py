@@ -71,10 +71,11 @@ def propose_for_frame(
     """Ranked grasps for a :class:`~collector.camera.CapturedFrame`, in its camera frame.
 
     frame → :func:`collector.scene.frame_to_cloud` (crop ``lims``, default
-    :data:`collector.scene.DEFAULT_LIMS`, 3 mm voxels, image normals) → ``get_grasp``
-    (the built-in detector also gets the normals and the table plane implied by
-    ``T_base_camera``) → ``nms()`` → ``sort_by_score()`` → ``[:top]``. A frame with no
-    usable points gives an empty group (reason logged).
+    :data:`collector.scene.DEFAULT_LIMS`, 3 mm voxels) → ``get_grasp(points, colors,
+    lims)`` (the built-in detector also gets the table plane implied by ``T_base_camera``
+    as a hint, refined on the cloud; it estimates its own PCA normals, which beat
+    image-space normals at object contours) → ``nms()`` → ``sort_by_score()`` →
+    ``[:top]``. A frame with no usable points gives an empty group (reason logged).
     """
     from collector.scene import DEFAULT_LIMS, frame_to_cloud, table_plane_from_pose
 
@@ -82,13 +83,12 @@ def propose_for_frame(
         raise ValueError(f"top: must be >= 0, got {top}")
     proposer = proposer if proposer is not None else AntipodalDetector()
     lims = DEFAULT_LIMS if lims is None else lims
-    cloud = frame_to_cloud(frame, lims=lims)
+    cloud = frame_to_cloud(frame, lims=lims, normals=False)
     if len(cloud) == 0:
         log.warning("propose_for_frame: no valid depth inside lims %s", list(lims))
         return GraspGroup()
     kwargs: dict[str, Any] = {}
     if isinstance(proposer, AntipodalDetector):
-        kwargs["normals"] = cloud.normals if getattr(proposer, "use_frame_normals", False) else None
         kwargs["table_plane"] = table_plane_from_pose(frame.T_base_camera)
     gg, _ = proposer.get_grasp(cloud.points, cloud.colors, lims=list(lims), **kwargs)
     if len(gg) == 0:

@@ -7,13 +7,16 @@ returned in the same frame (GraspNet gripper frame: x approach, y closing, z thi
 Pipeline (all steps vectorised with numpy; a KD-tree answers the neighbourhood queries):
 
 1. **Clean**: drop non-finite rows; crop to ``lims = [xmin, xmax, ymin, ymax, zmin, zmax]``.
-2. **Voxelise** (``voxel_size``) and estimate **normals** (open3d, hybrid radius search),
-   oriented to the camera (``n · p < 0``).
-3. **Object mask** (and occlusion: :func:`occlusion_shadows` adds the shadow surface behind
-   each silhouette; silhouette points themselves are edges and never contacts): the table is the dominant plane ``n·p + d = 0`` (seeded RANSAC, refined
-   by least squares, ``n`` towards the camera) with almost no points behind it; object
-   points lie more than ``table_clearance`` in front of it. A known plane can be passed
-   (``table_plane``); it is refined on its inliers.
+2. **Voxelise** (``voxel_size``, :func:`collector.scene.voxel_downsample`).
+3. **Object mask**: the table is the dominant plane ``n·p + d = 0``
+   (:func:`find_table_plane`: seeded RANSAC, least-squares refined, ``n`` towards the
+   camera) with almost no points behind it; object points lie more than
+   ``table_clearance`` in front of it. A known plane can be passed (``table_plane``); it
+   is refined on its inliers. **Normals** of the object points: PCA (open3d, hybrid
+   radius search, :func:`collector.scene.estimate_normals`), facing the camera.
+   **Occlusion**: :func:`occlusion_shadows` adds the surface of the camera's shadow behind
+   each silhouette (a single view cannot see what is behind it; the detector treats it as
+   solid); silhouette points themselves are edges and never contacts.
 4. **Seeds**: object points, one per ``seed_spacing`` cell, ``num_seeds`` drawn with a
    seeded RNG.
 5. **Local frames**: for each seed, the normal covariance ``M = Σ nᵢ nᵢᵀ`` over neighbours
@@ -46,7 +49,8 @@ Pipeline (all steps vectorised with numpy; a KD-tree answers the neighbourhood q
 9. **Collision** with the scene: the table analytically (every vertex of the gripper,
    including a Franka-hand-sized housing behind the palm, at least ``table_margin`` in
    front of the plane), everything else by the final boxes against the cloud
-   (``collision_detection``); grasp centres filtered to ``lims``; NMS; sorted by score.
+   (``collision_detection``, checked lazily inside the greedy NMS); grasp centres filtered
+   to ``lims``; NMS (3 cm / 30°); sorted by score; at most ``max_grasps``.
 
 Bad input (empty cloud, only NaN, nothing inside ``lims``, nothing left after table
 removal) gives an empty ``GraspGroup``; the reason is logged and kept in
@@ -67,7 +71,7 @@ from collector.scene import estimate_normals, voxel_downsample
 
 log = logging.getLogger("collector.grasping")
 
-DEFAULT_LIMS = (-1.0, 1.0, -1.0, 1.0, 0.0, 2.0)
+NO_CROP_LIMS = (-1.0, 1.0, -1.0, 1.0, 0.0, 2.0)  # lims=None: keep everything 0–2 m ahead
 
 
 @dataclass
@@ -123,7 +127,7 @@ class DetectorConfig:
     palm_thickness: float = grippers.PALM_THICKNESS
     min_depth: float = 0.005
     max_depth: float = 0.04
-    width_margin: float = 0.006
+    width_margin: float = 0.008
     min_width: float = 0.01
     contact_band: float = 0.003
     mid_depth_weight: float = 1.0
@@ -134,6 +138,7 @@ class DetectorConfig:
     shadows: bool = True
     shadow_step: float = 0.005
     nms_translation: float = 0.03
+    max_grasps: int = 100
     nms_rotation: float = np.deg2rad(30.0)
     seed: int = 0
 
@@ -158,7 +163,8 @@ def find_table_plane(
     of the points lie on it and at most ``max_behind`` of them lie more than
     ``2·clearance`` behind it (a table has nothing under it; an object's top face does);
     otherwise its inliers are removed and the search repeats (3 planes at most).
-    ``hint`` (e.g. from ``T_base_camera``) is refined on its inliers instead.
+    ``hint`` (e.g. from ``T_base_camera``) is refined on its inliers instead; a hint that
+    fewer than ``min_inliers`` of the points support (a wrong camera pose) is ignored.
     """
     from collector.scene import CloudError, fit_table_plane
 
@@ -172,13 +178,12 @@ def find_table_plane(
         if hd < 0:
             hn, hd = -hn, -hd
         inl = np.abs(points @ hn + hd) < max(3 * distance, 0.01)
-        if inl.sum() >= 30:
+        if inl.sum() >= max(30, min_inliers * n_pts):
             pl = fit_table_plane(points[inl], distance=distance, iterations=iterations,
                                  seed=seed, max_tilt_deg=89.0)
             n, d = pl[:3], float(pl[3])
-            if n @ hn >= 0.98:  # refinement stayed with the hint
-                return n, d
-        return hn, hd
+            return (n, d) if n @ hn >= 0.98 else (hn, hd)  # refined unless it wandered off
+        log.info("table hint has too few inliers (%d); fitting the table instead", inl.sum())
     remaining = points
     for _ in range(3):
         if len(remaining) < 50:
@@ -222,6 +227,8 @@ def occlusion_shadows(
     surface curves away, so only shadow points within ``smooth_contact_depth`` of it keep
     a normal; deeper ones (zero normal) still block the fingers but are never contacts.
     Behind a crease (a box's or a can's top edge) the hidden wall is taken as straight.
+    At a corner of the contour (the resultant length of the neighbouring contour directions
+    is below 0.95) no direction is the surface normal: those shadows are never contacts.
     Returns ``(shadow points (M, 3), shadow normals (M, 3), contour point indices)``.
     """
     obj_idx = np.flatnonzero(object_mask)
@@ -261,9 +268,14 @@ def occlusion_shadows(
         _, cn = cKDTree(p).query(p, k=min(9, len(p)), distance_upper_bound=2.0 * voxel)
         cn = np.asarray(cn).reshape(len(p), -1)
         ok_n = cn < len(p)
-        out = np.einsum("nk,nkd->nd", ok_n, out[np.where(ok_n, cn, 0)])
-        out -= np.sum(out * ray, axis=1, keepdims=True) * ray
+        summed = np.einsum("nk,nkd->nd", ok_n, out[np.where(ok_n, cn, 0)])
+        # resultant length of the neighbours' unit directions: ≈ 1 along a straight or
+        # gently curved contour, lower at a corner, where no direction is the normal
+        straight = np.linalg.norm(summed, axis=1) / np.maximum(ok_n.sum(axis=1), 1) >= 0.95
+        out = summed - np.sum(summed * ray, axis=1, keepdims=True) * ray
         out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
+    else:
+        straight = np.ones(len(p), bool)
     n_steps = int(np.ceil(max_length / step))
     ks = np.arange(1, n_steps + 1) * step
     sh = p[:, None, :] + ks[None, :, None] * ray[:, None, :]  # (C, n_steps, 3)
@@ -272,6 +284,7 @@ def occlusion_shadows(
         keep &= sh @ plane[0] + plane[1] > 0.0
     nrm = np.broadcast_to(out[:, None, :], sh.shape).copy()
     nrm[smooth[:, None] & (ks[None, :] > smooth_contact_depth + 1e-9)] = 0.0
+    nrm[~straight] = 0.0
     return sh[keep], nrm[keep], src
 
 
@@ -554,13 +567,6 @@ class AntipodalDetector:
         gg = self._search(pts, normals, seed_mask, obj, plane, rng, dense_grasp, vectorized)
         if len(gg):
             gg.extras["shadow_contacts"] = gg.extras.pop("contact_ids") >= n_vis
-        if len(gg) and collision_detection:
-            scene = pts[obj]
-            tree = cKDTree(scene)
-            hit = boxes_collide(
-                tree, scene, gg.rotation_matrices, gg.translations, gg.widths, gg.depths, cfg
-            )
-            gg = gg[np.flatnonzero(~hit)]
         if len(gg):
             t = gg.translations
             keep = np.all((t >= lims_a[0::2]) & (t <= lims_a[1::2]), axis=1)
@@ -569,9 +575,47 @@ class AntipodalDetector:
             self.last_reason = "no antipodal, collision-free grasp found"
             log.info("builtin proposer: %s", self.last_reason)
             return gg, cloud
-        gg.nms(cfg.nms_translation, cfg.nms_rotation)
         gg.sort_by_score()
+        if collision_detection:
+            gg = self._nms_collision_free(gg, pts[obj])
+        else:
+            gg = gg.nms(cfg.nms_translation, cfg.nms_rotation)[0 : cfg.max_grasps]
+        if len(gg) == 0:
+            self.last_reason = "no antipodal, collision-free grasp found"
+            log.info("builtin proposer: %s", self.last_reason)
         return gg, cloud
+
+    def _nms_collision_free(self, gg: GraspGroup, scene: np.ndarray) -> GraspGroup:
+        """Greedy NMS over the collision-free grasps, checking collisions lazily.
+
+        Visiting grasps by descending score, a grasp suppressed by an already kept one is
+        skipped; otherwise it is kept if :func:`boxes_collide` finds no scene point in its
+        boxes. This equals "drop colliding grasps, then NMS" (colliding grasps are never
+        kept, so they suppress nothing) but checks only the grasps NMS would keep.
+        At most ``max_grasps`` are kept.
+        """
+        cfg = self.config
+        tree = cKDTree(scene) if len(scene) else None
+        R, t = gg.rotation_matrices, gg.translations
+        r_flat = R.reshape(-1, 9)
+        widths, depths = gg.widths, gg.depths
+        cos_thresh = np.cos(cfg.nms_rotation)
+        kept: list[int] = []
+        for i in range(len(gg)):
+            if kept:
+                k = np.asarray(kept)
+                close = np.linalg.norm(t[k] - t[i], axis=1) < cfg.nms_translation
+                close &= (r_flat[k] @ r_flat[i] - 1.0) / 2.0 > cos_thresh
+                if close.any():
+                    continue
+            if tree is not None and boxes_collide(
+                tree, scene, R[i : i + 1], t[i : i + 1], widths[i : i + 1], depths[i : i + 1], cfg
+            )[0]:
+                continue
+            kept.append(i)
+            if len(kept) >= cfg.max_grasps:
+                break
+        return gg[np.asarray(kept, dtype=np.int64)]
 
     # -------------------------------------------------------------- helpers
     def _empty(self, reason: str, cloud: ProcessedCloud | None = None):
@@ -603,7 +647,7 @@ class AntipodalDetector:
     @staticmethod
     def _validate_lims(lims) -> np.ndarray:
         if lims is None:
-            return np.asarray(DEFAULT_LIMS, float)
+            return np.asarray(NO_CROP_LIMS, float)
         arr = np.asarray(lims, dtype=float).reshape(-1)
         if arr.shape != (6,) or not np.all(np.isfinite(arr)):
             raise ValueError("lims: expected 6 finite numbers [xmin, xmax, ymin, ymax, zmin, zmax]")

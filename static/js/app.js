@@ -65,14 +65,13 @@ async function login() {
   document.getElementById("logout").hidden = false;
   document.getElementById("whoami").textContent = `${me.name} (${me.role})`;
   document.body.classList.toggle("is-admin", isAdmin());
-  try {
-    const h = await (await fetch("/api/v1/health")).json();
+  fetch("/api/v1/health").then((r) => r.json()).then((h) => {  // not awaited: in parallel
     if (h.viser_port) {
       const a = document.getElementById("operator-link");
       a.href = `${location.protocol}//${location.hostname}:${h.viser_port}/`;
       a.hidden = false;
     }
-  } catch { /* health is optional */ }
+  }).catch(() => { /* health is optional */ });
   const wanted = location.hash.slice(1);
   showTab(RENDER[wanted] ? wanted : "dataset");
   clearInterval(timer);

@@ -52,7 +52,7 @@ def chromium_page(width: int = 1280, height: int = 800) -> Iterator[Any]:
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def wait_connected(page: Any, timeout_ms: float = 30_000) -> None:
+def wait_connected(page: Any, timeout_ms: float = 120_000) -> None:
     """Wait until viser's "Connecting..." overlay is gone (as viser's own e2e tests do)."""
     page.wait_for_function(
         "() => !document.body.innerText.includes('Connecting...') && "

@@ -76,6 +76,8 @@ def test_dashboard_retrain_flow(served, artifacts_dir):
         assert page.inner_text("#n-pairs") == "32"
         page.wait_for_selector("#chart-by-object .barlayer .point")
         assert page.locator("#chart-by-object .barlayer .point").count() == 4
+        assert page.locator("#chart-by-category .hbar").count() == 4
+        assert page.locator("#chart-by-operator .hbar").count() == 2
         page.wait_for_function("() => [...document.querySelectorAll('#recent-pairs img')]"
                                ".some(i => i.src.startsWith('blob:') && i.naturalWidth > 0)")
         page.screenshot(path=str(artifacts_dir / "dashboard-dataset.png"), full_page=True)

@@ -124,13 +124,38 @@ def test_login_capture_select_slide_save(served, artifacts_dir):
     assert stats["colours"] > 40 and stats["nonbg"] > 0.01, stats
 
 
-def test_login_link_logs_in_without_typing(served):
+def test_login_link_reload_resume_and_per_tab_state(served):
+    """Login link; a second tab logs in from localStorage; tabs do not share scene state;
+    a reload resumes the operator's current capture."""
     st, server, station = served
     port = server.get_port()
-    with chromium_page() as page:
+    with chromium_page(800, 600) as page:
+        page.set_default_timeout(120_000)
         page.goto(login_url("127.0.0.1", port, st.admin_token))
         wait_connected(page)
-        view = _wait(lambda: next(iter(station.views.values()), None), what="client view")
-        _wait(lambda: view.panels_built.is_set(), what="automatic login")
-        assert view.session.operator.name == "ada"
-        page.get_by_role("button", name="Capture").wait_for(timeout=15_000)
+        first = _wait(lambda: next(iter(station.views.values()), None), what="client view")
+        _wait(lambda: first.panels_built.is_set(), what="automatic login from the link")
+        assert first.session.operator.name == "ada"
+
+        second_page = page.context.new_page()
+        second_page.goto(f"http://127.0.0.1:{port}/")  # no token in the URL
+        wait_connected(second_page)
+        second = _wait(lambda: next((v for v in station.views.values() if v is not first), None),
+                       what="second client view")
+        _wait(lambda: second.panels_built.is_set(), what="login from localStorage")
+        second.capture_panel.object.value = OBJECT
+        second.capture_panel.seed.value = SEED
+        second_page.get_by_role("button", name="Capture").click()
+        _wait(lambda: second.session.selected is not None, what="capture in tab 2")
+        # tab 1 has its own scene and session: nothing of tab 2's capture or gizmo
+        assert first.session.capture is None and first.scene.gizmo is None
+        assert second.scene.gizmo is not None
+        capture_id = second.session.capture.id
+        second_page.close()  # spare the software renderer
+
+        page.reload()  # a reload is a new viser client: it resumes the current capture
+        wait_connected(page)
+        third = _wait(lambda: next((v for v in station.views.values()
+                                    if v not in (first, second)), None), what="reloaded view")
+        _wait(lambda: third.scene.gizmo is not None, what="resumed capture drawn")
+        assert third.session.capture.id == capture_id

@@ -3,7 +3,7 @@
 Uses Debian's binaries (``/usr/lib/postgresql/<ver>/bin``: initdb, pg_ctl). As root, the
 server runs as the ``postgres`` user (``runuser``), since PostgreSQL refuses to run as
 root. It listens on 127.0.0.1 only, trust auth, and is stopped (and its directory
-removed) at the end of the session. Each test gets a fresh database (:func:`pg_url`).
+removed) at the end of the session. Each test gets a fresh schema (:func:`pg_url`).
 Tests are skipped — with the reason — only when no PostgreSQL binaries exist.
 
 Usage in a test module::
@@ -82,6 +82,22 @@ class PostgresServer:
                   "-w", "stop", timeout=30)
         shutil.rmtree(self.root, ignore_errors=True)
 
+    def create_schema(self) -> str:
+        """A new empty schema in the ``postgres`` database; returns a URL whose connections
+        use it (``options=-csearch_path=<schema>``). Much cheaper than a database (no
+        template copy), so every test can have its own."""
+        import psycopg2
+
+        name = f"t_{uuid.uuid4().hex[:12]}"
+        conn = psycopg2.connect(host="127.0.0.1", port=self.port, user=PG_USER, dbname="postgres")
+        try:
+            conn.autocommit = True
+            with conn.cursor() as cur:
+                cur.execute(f'CREATE SCHEMA "{name}"')
+        finally:
+            conn.close()
+        return f"{self.url('postgres')}?options=-csearch_path%3D{name}"
+
     def create_database(self) -> str:
         """A new empty database; returns its SQLAlchemy URL."""
         import psycopg2
@@ -140,5 +156,6 @@ def pg_server_fixture():
 
 @pytest.fixture(name="pg_url")
 def pg_url_fixture(pg_server) -> str:
-    """URL of a fresh, empty database on the session's PostgreSQL server."""
-    return pg_server.create_database()
+    """URL of a fresh, empty schema (its own namespace: tables, alembic_version) on the
+    session's PostgreSQL server."""
+    return pg_server.create_schema()

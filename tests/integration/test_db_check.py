@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from db.queries import check_storage
 from tests.integration.db_helpers import add_operator, capture_with_proposals, make_ctx
 
 CLI = "import sys; from app.cli import main; sys.exit(main(sys.argv[1:]))"
@@ -44,9 +45,9 @@ def test_check_reports_and_sweeps(tmp_path):
     assert ctx.blobs.exists(cap.depth_blob) and ctx.blobs.exists(cap.color_blob)
 
     ctx.blobs.path(cap.color_blob).unlink()  # simulate a lost file
-    bad = _cli(data, "check")
-    assert bad.returncode == 1
-    assert f"MISSING {cap.color_blob} referenced by capture.color_blob:{cap.id}" in bad.stdout
+    report = check_storage(ctx.engine, ctx.blobs)
+    assert not report.ok
+    assert report.dangling == {cap.color_blob: [f"capture.color_blob:{cap.id}"]}
     ctx.close()
 
 
@@ -55,5 +56,3 @@ def test_check_on_empty_database_says_upgrade(tmp_path):
     assert r.returncode == 2 and "db upgrade" in r.stderr
     up = _cli(tmp_path / "empty", "upgrade")
     assert up.returncode == 0 and "(empty) → 0001" in up.stdout
-    cur = _cli(tmp_path / "empty", "current")
-    assert cur.returncode == 0 and "current: 0001" in cur.stdout

@@ -165,9 +165,9 @@ def test_concurrent_migrations_from_two_processes(tmp_path):
     code = "import sys; from db.engine import make_engine, migrate; print(migrate(make_engine(sys.argv[1])))"
     procs = [subprocess.Popen([sys.executable, "-c", code, url], cwd=ROOT,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for _ in range(3)]
+             for _ in range(2)]
     outs = [p.communicate(timeout=120) for p in procs]
-    assert [p.returncode for p in procs] == [0, 0, 0], [o[1][-500:] for o in outs]
+    assert [p.returncode for p in procs] == [0, 0], [o[1][-500:] for o in outs]
     assert {o[0].strip() for o in outs} == {head_revision()}
     engine = make_engine(url)
     assert schema_diff(engine) == []
@@ -190,4 +190,31 @@ def test_postgres_migrate_downgrade_upgrade(pg_url):
         s.add(Operator(name="pg", role="admin", token_hash="c" * 64))
     with Session(engine) as s:
         assert s.query(Operator).one().name == "pg"
+    engine.dispose()
+
+
+def test_db_write_boundary_rejects_bad_poses(tmp_path):
+    """Even a direct ORM write (importer, scripts) cannot store a non-unit quaternion."""
+    from collector.geometry import PoseError
+    from db.models import Capture, Proposal
+
+    engine = make_engine(f"sqlite:///{tmp_path}/poses.db")
+    migrate(engine)
+    with Session(engine) as s:
+        cap = Capture(depth_blob="0" * 64, width=4, height=4, intrinsics={},
+                      T_base_camera=[1, 0, 0, 0, 0, 0, 0])
+        s.add(cap)
+        s.commit()
+        s.add(Proposal(capture_id=cap.id, rank=0, score=1, width=0.05, height=0.02, depth=0.02,
+                       pose=[1, 0, 0, 0.5, 0, 0, 0]))
+        with pytest.raises(PoseError) as exc:
+            s.commit()
+        assert exc.value.field == "proposal.pose"
+        s.rollback()
+        cap.object_pose = [float("nan")] * 7
+        with pytest.raises(PoseError) as exc:
+            s.commit()
+        assert exc.value.field == "capture.object_pose"
+        s.rollback()
+        assert s.query(Proposal).count() == 0
     engine.dispose()

@@ -84,6 +84,8 @@ def test_preview_and_activation_bad_input(world):
         url = f"/api/v1/captures/{cap}/preview"
         r = client.post(url, json={"pose": [2, 0, 0, 0, 0, 0, 0.5]}, headers=op)
         assert r.status_code == 422 and "pose" in r.json()["detail"]
+        r = client.post(url, json={"pose": [1, 0, 0, 0, 1e300, 0, 0.5]}, headers=op)
+        assert r.status_code == 422 and "more than 10" in r.json()["detail"]
         r = client.post(url, json={"pose": [1, 0, 0]}, headers=op)
         assert r.status_code == 422
         body = '{"pose": [NaN, 0, 0.38, 0, 0.01, -0.02, 0.55]}'

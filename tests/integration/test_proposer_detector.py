@@ -6,10 +6,11 @@ import logging
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from collector.camera import make_scene, render_scene
 from collector.grasping import AntipodalDetector, GraspGroup, get_proposer, propose_for_frame
-from collector.grasping.antipodal import ProcessedCloud
+from collector.grasping.antipodal import ProcessedCloud, boxes_collide
 from collector.scene import DEFAULT_LIMS, frame_to_cloud
 
 
@@ -65,8 +66,13 @@ def test_options_and_propose_for_frame(scene_cloud):
     frame, cloud = scene_cloud
     det = AntipodalDetector()
     with_cd, _ = det.get_grasp(cloud.points, cloud.colors)
-    without_cd, _ = det.get_grasp(cloud.points, cloud.colors, collision_detection=False)
-    assert len(without_cd) >= len(with_cd) > 0  # the final check only removes grasps
+    without_cd, pc = det.get_grasp(cloud.points, cloud.colors, collision_detection=False)
+    assert len(with_cd) > 0 and len(without_cd) > 0
+    scene = pc.points[pc.object_mask].astype(float)
+    tree = cKDTree(scene)
+    hit = boxes_collide(tree, scene, with_cd.rotation_matrices, with_cd.translations,
+                        with_cd.widths, with_cd.depths, det.config)
+    assert not hit.any()  # every kept grasp passed the box-vs-cloud check
     # seeds anywhere (no object mask): seeds on the bare table enclose nothing, the
     # grasps still sit on the object (above the table plane)
     unmasked, pc = det.get_grasp(cloud.points, cloud.colors, apply_object_mask=False)
@@ -121,3 +127,19 @@ def test_malformed_arguments_raise_clear_errors(scene_cloud):
         det.get_grasp(cloud.points, None, lims=[1, 0, 0, 1, 0, 1])
     with pytest.raises(ValueError, match="proposer"):
         get_proposer("nope")
+
+
+def test_table_hint_is_refined_and_a_wrong_hint_ignored(scene_cloud):
+    from collector.scene import table_plane_from_pose
+
+    frame, cloud = scene_cloud
+    true = table_plane_from_pose(frame.T_base_camera)
+    det = AntipodalDetector()
+    _, pc_fit = det.get_grasp(cloud.points, cloud.colors)  # RANSAC
+    _, pc_hint = det.get_grasp(cloud.points, cloud.colors, table_plane=true)
+    gg_bad, pc_bad = det.get_grasp(cloud.points, cloud.colors,
+                                   table_plane=(np.array([1.0, 0.0, 0.0]), 5.0))
+    for pc in (pc_fit, pc_hint, pc_bad):
+        n, d = pc.table_plane
+        assert n @ true[:3] > 0.999 and abs(d - true[3]) < 0.003
+    assert len(gg_bad) >= 20

@@ -23,7 +23,10 @@ OBJECTS = {
     "017_orange": "spherical",
     "026_sponge": "flat",
 }
-FEW_GRASPS = {"026_sponge"}  # a thin, 8 cm wide sponge: only a handful of distinct grasps
+# Distinct grasps (after 3 cm / 30° NMS) an object allows with a ≤ 10 cm aperture: the thin
+# 8 × 11 cm sponge and the 16 × 21 × 6 cm cracker box (only its 6 cm side fits) have few.
+MIN_GRASPS = {"026_sponge": 3, "003_cracker_box": 15}
+FEW_GRASPS = {"026_sponge"}  # too few grasps for a top-5 / bottom-5 comparison
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +49,7 @@ def test_covers_four_categories_with_ycb_and_primitives():
 @pytest.mark.parametrize("name", list(OBJECTS))
 def test_enough_ranked_grasps_in_the_grasp_frame(results, name):
     frame, gg, gt = results[name]
-    assert len(gg) >= (3 if name in FEW_GRASPS else 20)
+    assert len(gg) >= MIN_GRASPS.get(name, 20)
     assert len(gg) <= 20
     assert np.all(np.diff(gg.scores) <= 1e-12)  # sorted by score
     R = gg.rotation_matrices

@@ -106,3 +106,13 @@ def test_backend_selection_from_settings(tmp_path):
     f = capture_frame(load_settings(camera="synthetic"), "sphere_r25", 3)
     assert f.scene_spec.seed == 3 and f.scene_spec.objects[0].name == "sphere_r25"
     assert capture_frame(None, "sphere_r25", None).scene_spec.seed >= 0
+
+
+def test_the_realsense_capture_code_runs_unchanged_on_the_stub():
+    from collector.camera.realsense import grab_frame
+
+    f = grab_frame(rs, make_context(SyntheticSource("box_60x40x120", seed=20)), warmup=2,
+                   source="synthetic")
+    expected = render_scene(make_scene("box_60x40x120", 21))  # the second (warm-up) frame
+    assert np.array_equal(f.depth, expected.depth) and np.array_equal(f.color, expected.color)
+    assert f.intrinsics == expected.intrinsics and f.depth_scale == expected.depth_scale

@@ -169,3 +169,24 @@ def test_cloud_options_without_voxels_or_normals(two_objects):
     np.testing.assert_allclose(raw.colors, f.color.reshape(-1, 3)[idx] / 255, atol=1e-6)
     with pytest.raises(CloudError, match="normals"):
         frame_to_cloud(f, normals="magic")
+
+
+def test_normals_on_a_box_match_its_faces_including_the_sides():
+    pose = resting_pose(BOX, 0.11, 0.05, 0.5)  # off-centre: two sides face the camera
+    f = render_scene(top_down_scene([(BOX, pose)], height=0.45, noise=True))
+    c = frame_to_cloud(f)
+    sel = c.labels == 1
+    T = f.T_base_camera
+    p_obj = pose.inverse().transform_points(T.transform_points(c.points[sel]))
+    n_obj = (c.normals[sel] @ T.rotation.T) @ pose.rotation
+    half = np.array([0.03, 0.02, 0.06])
+    q = (p_obj - [0, 0, 0.06]) / half
+    face = np.argmax(np.abs(q), axis=1)
+    true_n = np.zeros_like(p_obj)
+    true_n[np.arange(len(face)), face] = np.sign(q[np.arange(len(face)), face])
+    ang = np.degrees(np.arccos(np.clip(np.sum(n_obj * true_n, axis=1), -1, 1)))
+    assert np.median(ang) < 5 and np.percentile(ang, 90) < 15
+    edge = (np.abs(np.abs(q) - 1) * half < 0.004).sum(axis=1) >= 2  # ambiguous at edges
+    assert (ang[~edge] > 30).mean() < 0.01
+    side = face != 2
+    assert side.sum() > 20 and np.median(ang[side]) < 10  # steep sides get PCA normals

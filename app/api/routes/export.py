@@ -5,7 +5,8 @@ Query: ``format`` = ``hf`` (default; a ``.zip`` of the Hugging Face folder — u
 as the CLI: ``object``, ``category``, ``operator`` (each repeatable), ``since``,
 ``until`` (ISO 8601, UTC when naive) and ``success_only``. Any authenticated operator may
 export (reading only). Bad filters → 422 naming the field. The file is built in a
-temporary folder that is removed once the response has been sent.
+temporary folder that is removed once the response has been sent. The export runs in the
+web process's thread pool (≈ 1 s per 100 pairs for hf); very large exports belong on the CLI.
 """
 
 from __future__ import annotations

@@ -14,9 +14,9 @@ import asyncio
 import json
 import time
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi import APIRouter, HTTPException, Path, Query, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
@@ -26,7 +26,9 @@ from app.deps import AdminOperator, ContextDep, CurrentOperator
 from app.worker.claim import TERMINAL_STATES, as_utc, queue_position, request_cancel
 from app.worker.enqueue import EnqueueError, enqueue_job
 from db.models import JOB_STATE_VALUES, TrainingJob
+from db.schemas import MAX_ID
 
+IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
 router = APIRouter(tags=["jobs"])
 
 
@@ -108,14 +110,14 @@ def list_jobs(
 
 
 @router.get("/jobs/{job_id}", response_model=JobPublic)
-def get_job(job_id: int, ctx: ContextDep, operator: CurrentOperator) -> JobPublic:
+def get_job(job_id: IdPath, ctx: ContextDep, operator: CurrentOperator) -> JobPublic:
     job = _get(ctx, job_id)
     pos = queue_position(ctx.engine, job_id) if job.state == "queued" else None
     return to_public(job, position=pos)
 
 
 @router.post("/jobs/{job_id}/cancel", response_model=JobPublic)
-def cancel_job(job_id: int, ctx: ContextDep, operator: AdminOperator) -> JobPublic:
+def cancel_job(job_id: IdPath, ctx: ContextDep, operator: AdminOperator) -> JobPublic:
     """Queued → cancelled at once; running → the worker stops within one epoch."""
     job = _get(ctx, job_id)
     if job.state in TERMINAL_STATES:
@@ -130,7 +132,7 @@ def _sse(event: str, data: Any) -> bytes:
 
 @router.get("/jobs/{job_id}/events", response_class=StreamingResponse,
             responses={200: {"content": {"text/event-stream": {}}}})
-async def job_events(job_id: int, request: Request, ctx: ContextDep,
+async def job_events(job_id: IdPath, request: Request, ctx: ContextDep,
                      operator: CurrentOperator,
                      poll_s: float = Query(0.5, ge=0.1, le=10)) -> StreamingResponse:
     """Server-Sent Events: progress of one job until it finishes."""

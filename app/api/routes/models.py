@@ -9,9 +9,9 @@ within ~1 s (:mod:`app.registry`). Rollback re-activates the previously active v
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, Query
+from fastapi import APIRouter, HTTPException, Path, Query
 from pydantic import BaseModel
 from sqlalchemy import select
 
@@ -19,7 +19,9 @@ from app.deps import AdminOperator, ContextDep, CurrentOperator
 from app.registry import ActivationError, ModelLoadError, activate_model, rollback_model
 from app.worker.claim import as_utc
 from db.models import MODEL_KIND_VALUES, ModelVersion
+from db.schemas import MAX_ID
 
+IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
 router = APIRouter(tags=["models"])
 
 
@@ -60,7 +62,7 @@ def list_models(ctx: ContextDep, operator: CurrentOperator,
 
 
 @router.get("/models/{model_id}", response_model=ModelPublic)
-def get_model(model_id: int, ctx: ContextDep, operator: CurrentOperator) -> ModelPublic:
+def get_model(model_id: IdPath, ctx: ContextDep, operator: CurrentOperator) -> ModelPublic:
     with ctx.session() as s:
         mv = s.get(ModelVersion, model_id)
     if mv is None:
@@ -84,6 +86,6 @@ def rollback(ctx: ContextDep, operator: AdminOperator) -> ModelPublic:
 
 
 @router.post("/models/{model_id}/activate", response_model=ModelPublic)
-def activate(model_id: int, ctx: ContextDep, operator: AdminOperator) -> ModelPublic:
+def activate(model_id: IdPath, ctx: ContextDep, operator: AdminOperator) -> ModelPublic:
     """Make a CFM version the active one (admin); it must load."""
     return _activation(activate_model, ctx, model_id)

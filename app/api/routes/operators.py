@@ -13,7 +13,7 @@ from fastapi import APIRouter, HTTPException, Path, status
 from sqlmodel import col, select
 
 from app.auth import create_operator, rotate_token
-from app.deps import AdminOperator, ContextDep, CurrentOperator
+from app.deps import AdminOperator, ContextDep, CurrentOperator, invalidate_auth_cache
 from db.models import Operator
 from db.schemas import MAX_ID, OperatorCreate, OperatorCreated, OperatorPublic, OperatorUpdate
 
@@ -60,6 +60,7 @@ def update_operator(operator_id: OperatorId, body: OperatorUpdate, ctx: ContextD
             op.disabled = body.disabled
         s.add(op)
         s.flush()
+    invalidate_auth_cache(ctx)
     return op
 
 
@@ -68,4 +69,5 @@ def new_token(operator_id: OperatorId, ctx: ContextDep, _admin: AdminOperator) -
     with ctx.transaction() as s:
         op = _get(s, operator_id)
         token = rotate_token(s, op)
+    invalidate_auth_cache(ctx)
     return {**OperatorPublic.model_validate(op).model_dump(), "token": token}

@@ -11,16 +11,18 @@ pose; 404 for an unknown capture. The AE latent is cached per capture
 from __future__ import annotations
 
 import time
-from typing import Literal
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Path
 from pydantic import BaseModel, Field
 
 from app.deps import ContextDep, CurrentOperator
 from app.registry import ModelLoadError, NoActiveModel, get_registry
 from collector.geometry import PoseError
 from db.models import Capture
+from db.schemas import MAX_ID
 
+IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
 router = APIRouter(tags=["preview"])
 
 
@@ -40,7 +42,7 @@ class PreviewResponse(BaseModel):
 
 
 @router.post("/captures/{capture_id}/preview", response_model=PreviewResponse)
-def preview(capture_id: int, body: PreviewRequest, ctx: ContextDep,
+def preview(capture_id: IdPath, body: PreviewRequest, ctx: ContextDep,
             operator: CurrentOperator) -> PreviewResponse:
     with ctx.session() as s:
         capture = s.get(Capture, capture_id)

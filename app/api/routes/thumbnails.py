@@ -9,14 +9,17 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from typing import Annotated
 
 import numpy as np
-from fastapi import APIRouter, HTTPException, Query
+from fastapi import APIRouter, HTTPException, Path, Query
 from fastapi.responses import Response
 
 from app.deps import ContextDep, CurrentOperator
 from db.models import Capture
+from db.schemas import MAX_ID
 
+IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
 router = APIRouter(tags=["captures"])
 _CACHE: OrderedDict[tuple[str, int], bytes] = OrderedDict()
 _LOCK = threading.Lock()
@@ -47,7 +50,7 @@ def depth_thumbnail(depth: np.ndarray, size: int) -> bytes:
 
 @router.get("/captures/{capture_id}/thumbnail.png", response_class=Response,
             responses={200: {"content": {"image/png": {}}}})
-def thumbnail(capture_id: int, ctx: ContextDep, operator: CurrentOperator,
+def thumbnail(capture_id: IdPath, ctx: ContextDep, operator: CurrentOperator,
               size: int = Query(160, ge=16, le=640)) -> Response:
     with ctx.session() as s:
         cap = s.get(Capture, capture_id)

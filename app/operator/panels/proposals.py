@@ -31,12 +31,16 @@ class ProposalsPanel:
             return
         self.view.do_select(self._labels.index(self.dropdown.value))
 
+    def select(self, selected: int) -> None:
+        """Show the selection (value only; the list itself is unchanged)."""
+        if 0 <= selected < len(self._labels):
+            self.dropdown.value = self._labels[selected]
+
     def render(self, proposals: list[Any], selected: int | None) -> None:
         self._labels = [label(p) for p in proposals]
         self.dropdown.options = [NONE, *self._labels]
         self.dropdown.value = self._labels[selected] if selected is not None else NONE
         rows = ["| rank | score | width |", "|---:|---:|---:|"]
-        for i, p in enumerate(proposals[:20]):
-            mark = "**" if i == selected else ""
-            rows.append(f"| {mark}{p.rank + 1}{mark} | {p.score:.3f} | {p.width * 1000:.0f} mm |")
+        for p in proposals[:20]:
+            rows.append(f"| {p.rank + 1} | {p.score:.3f} | {p.width * 1000:.0f} mm |")
         self.table.content = "\n".join(rows) if proposals else "No proposals."
