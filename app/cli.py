@@ -61,6 +61,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (cli_module.CLIError, SettingsError) as exc:
         print(f"softgrasp: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `softgrasp objects | head`
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("softgrasp: interrupted", file=sys.stderr)
         return 130

@@ -44,6 +44,11 @@ class Settings(BaseSettings):
     operator_port: int = Field(8080, ge=0, le=65535, description="viser operator station.")
     camera: Literal["synthetic", "replay", "realsense"] = "synthetic"
     replay_dir: Path | None = Field(None, description="Folder for the replay camera.")
+    camera_pose: list[float] | None = Field(
+        None,
+        description="Hand–eye calibrated T_base_camera of a real camera, 7 numbers "
+        "[qw,qx,qy,qz,tx,ty,tz] as JSON; default 0.45 m straight above the base origin.",
+    )
     proposer: Literal["builtin", "anygrasp"] = "builtin"
     anygrasp_checkpoint: Path | None = Field(None, description="AnyGrasp SDK checkpoint.")
     robot: Literal["sim", "record", "franka"] = "sim"
@@ -61,6 +66,18 @@ class Settings(BaseSettings):
         if v is not None and "://" not in v:
             raise ValueError("must be an SQLAlchemy URL such as sqlite:///path or postgresql://...")
         return v
+
+    @field_validator("camera_pose")
+    @classmethod
+    def _check_camera_pose(cls, v: list[float] | None) -> list[float] | None:
+        if v is None:
+            return v
+        from collector.geometry import PoseError, validate_pose7
+
+        try:
+            return [float(x) for x in validate_pose7(v, "camera_pose")]
+        except PoseError as exc:
+            raise ValueError(exc.reason) from None
 
     @property
     def db_url(self) -> str:

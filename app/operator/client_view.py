@@ -119,8 +119,10 @@ class ClientView:
             ("Next proposal", "N", lambda: self.do_next(1)),
             ("New capture", "C", self.do_capture),
         ]
+        self.commands: dict[str, Any] = {}
         for label, key, fn in table:
             cmd = gui.add_command(label, hotkey=key)  # type: ignore[arg-type]
+            self.commands[label] = cmd
 
             def cb(event: Any, fn=fn) -> None:
                 if event.client is not None:

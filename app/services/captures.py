@@ -13,6 +13,7 @@ Stored per capture: depth PNG16 and optional colour PNG blobs; ``intrinsics`` JS
 from __future__ import annotations
 
 import math
+import threading
 from collections import OrderedDict
 from typing import Any
 
@@ -247,19 +248,22 @@ def get_capture(ctx, capture_id: int, field: str = "capture_id") -> Capture:
 def load_images(ctx, capture: Capture) -> tuple[np.ndarray, np.ndarray | None]:
     """(depth uint16 H×W, colour uint8 H×W×3 RGB or None) of a stored capture (LRU cached)."""
     cache: OrderedDict = ctx.cache.setdefault("frames", OrderedDict())
+    lock: threading.Lock = ctx.cache.setdefault("frames_lock", threading.Lock())
     key = (capture.depth_blob, capture.color_blob)
-    if key in cache:
-        cache.move_to_end(key)
-        return cache[key]
+    with lock:
+        if key in cache:
+            cache.move_to_end(key)
+            return cache[key]
     depth = decode_depth_png(ctx.blobs.get(capture.depth_blob), "depth")
     color = decode_color_png(ctx.blobs.get(capture.color_blob), "color") \
         if capture.color_blob else None
     depth.setflags(write=False)
     if color is not None:
         color.setflags(write=False)
-    cache[key] = (depth, color)
-    while len(cache) > FRAME_CACHE_SIZE:
-        cache.popitem(last=False)
+    with lock:
+        cache[key] = (depth, color)
+        while len(cache) > FRAME_CACHE_SIZE:
+            cache.popitem(last=False)
     return depth, color
 
 

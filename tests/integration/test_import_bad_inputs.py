@@ -123,3 +123,17 @@ def test_corrupt_npz_is_refused(exports, target, tmp_path):
     raw = (exports / "pairs.npz").read_bytes()
     bad.write_bytes(raw[: len(raw) // 2])
     _refused(target, bad, DatasetIOError, "not a readable .npz|corrupt npz")
+
+
+def test_cli_import_of_a_bad_file_exits_2_with_the_message(exports, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {"SOFTGRASP_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
+    exe = str(Path(sys.executable).with_name("softgrasp"))
+    r = subprocess.run([exe, "import", str(exports / "pairs.csv"), "-q"], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.startswith("softgrasp: error: ") and "cannot be imported" in r.stderr
+    assert "Traceback" not in r.stderr

@@ -1,5 +1,5 @@
 """Fixtures for the worker / jobs / stats tests: a real SQLite context, seeded rows, and a
-tiny job handler ("collect" kind) that sleeps per epoch, reports progress and honours
+tiny job handler (kind "test-sleep") that sleeps per epoch, reports progress and honours
 cancel. Importing this module registers the handler; worker subprocesses load it through
 ``SOFTGRASP_WORKER_HANDLERS=tests.integration.worker_helpers``.
 """
@@ -17,7 +17,7 @@ import numpy as np
 from app.worker.handlers import JobCancelled, JobRun, register_job_handler
 
 ROOT = Path(__file__).resolve().parents[2]
-SLEEPY_KIND = "collect"
+SLEEPY_KIND = "test-sleep"  # own kind: app.autocollect owns "collect"
 
 
 def sleepy_handler(run: JobRun) -> dict:
