@@ -55,6 +55,13 @@ class Settings(BaseSettings):
     robot_ip: str | None = Field(None, description="Franka controller address.")
     max_upload_mb: float = Field(20.0, gt=0, le=1024, description="Largest accepted upload.")
     worker: bool = Field(True, description="serve starts and supervises a training worker.")
+    worker_torch_threads: int | None = Field(
+        None, ge=1, le=256, description="torch threads for training (default: cores − 1)."
+    )
+    worker_poll_s: float = Field(1.0, gt=0, le=60, description="Worker queue poll interval.")
+    worker_parallel_jobs: bool = Field(
+        False, description="Let a worker's retrain run while another retrain runs."
+    )
     auto_activate: bool = Field(True, description="Activate a model that beats the active one.")
     cors_origins: list[str] = Field(default_factory=list, description="Allowed CORS origins.")
     log_level: Literal["debug", "info", "warning", "error"] = "info"

@@ -21,7 +21,6 @@ import argparse
 import statistics
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -40,38 +39,6 @@ def _report(name: str, values: list[float], ref: list[float], budget_ms: float) 
     ok = "OK" if p95 <= budget_ms else "OVER"
     print(f"{name:<32} median {med:8.2f} ms  p95 {p95:8.2f} ms  budget {budget_ms:7.1f} ms  "
           f"{ok:<4}  ref median {rmed:8.2f} ms  ratio {med / rmed if rmed else float('nan'):6.2f}")
-
-
-class DrainingClient:
-    """A websocket client speaking viser's subprotocol that reads and discards messages."""
-
-    def __init__(self, port: int) -> None:
-        import viser
-        from websockets.sync.client import connect
-
-        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
-                          max_size=None)
-        self.received = 0
-        self._t = threading.Thread(target=self._drain, daemon=True)
-        self._t.start()
-        # viser counts a client as connected after its first camera message
-        import msgspec
-
-        self.ws.send(msgspec.msgpack.encode({
-            "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
-            "position": (0.5, 0.5, 0.5), "fov": 1.0, "near": 0.01, "far": 100.0,
-            "image_height": 720, "image_width": 1280, "look_at": (0.0, 0.0, 0.0),
-            "up_direction": (0.0, 0.0, 1.0)}))
-
-    def _drain(self) -> None:
-        try:
-            for _ in self.ws:
-                self.received += 1
-        except Exception:
-            pass
-
-    def close(self) -> None:
-        self.ws.close()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     from app.operator.station import OperatorStation
     from collector.camera import capture_frame
     from collector.grasping import propose_for_frame
+    from tests.integration.operator_helpers import ProtocolClient
 
     data_dir = args.data_dir or Path(tempfile.mkdtemp(prefix="softgrasp-bench-"))
     settings = load_settings(data_dir=data_dir, robot="record")
@@ -102,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         _, token = create_operator(s, f"bench{int(time.time() * 1000) % 10**9}", "operator")
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     station = OperatorStation(server, ctx, poll_s=0).attach()
-    client = DrainingClient(server.get_port())
+    client = ProtocolClient(server.get_port())
     try:
         deadline = time.monotonic() + 20
         while not station.views and time.monotonic() < deadline:
@@ -123,20 +91,19 @@ def main(argv: list[str] | None = None) -> int:
             view.capture_panel.object.value = name
             view.capture_panel.seed.value = 100 + k
             t0 = time.perf_counter()
-            frame = capture_frame(settings, object_name=name, seed=100 + k)
-            propose_for_frame(frame, top=20)
-            cap_ref.append((time.perf_counter() - t0) * 1000)
-            t0 = time.perf_counter()
             view.do_capture()
             view.client.flush()
             cap_ms.append((time.perf_counter() - t0) * 1000)
+            t0 = time.perf_counter()  # the reference runs second: same (warm) caches
+            frame = capture_frame(settings, object_name=name, seed=100 + k)
+            propose_for_frame(frame, top=20)
+            cap_ref.append((time.perf_counter() - t0) * 1000)
             captures.append(view.session.capture)
             for i in range(min(4, len(view.session.proposals))):  # pairs for --tiny-model
                 view.session.select(i)
                 view.session.set_field("depth", 0.005 * (i + 1))
                 view.session.save()
         if args.tiny_model and not has_model:
-            sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
             from tests.integration.worker_helpers import register_tiny_models
 
             register_tiny_models(ctx, n=1, cfm_epochs=10)

@@ -103,7 +103,7 @@ def _reference(epochs: int, q) -> None:
             opt.zero_grad()
             loss.backward()
             opt.step()
-    q.put({"time_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0, "train_loss": float(loss),
+    q.put({"time_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0, "train_loss": loss.item(),
            "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
 
 

@@ -29,6 +29,7 @@ from model.training import (
     Reporter,
     TrainingDataError,
     balanced_batches,
+    make_adam,
     seeded,
     split_indices,
     torch_threads,
@@ -37,7 +38,18 @@ from model.training import (
 
 @dataclass
 class AEConfig:
-    """Autoencoder training configuration (all JSON-serialisable)."""
+    """Autoencoder training configuration (all JSON-serialisable; pass a dict of these fields).
+
+    size, channels, latent_dim   input resolution, channels per stride-2 stage, latent size
+    skips, skip_drop             U-Net skips (off by default) and the all-skips drop rate
+    preprocess                   extra :class:`~model.preprocess.PreprocessConfig` fields
+    epochs, batch_size, lr       Adam training; ``weight_decay`` its L2 term
+    val_fraction, patience       held-out image share; early-stopping patience in epochs
+                                 (None = off) with ``min_delta`` relative improvement
+    seed, threads                determinism; torch threads while training
+    bf16, channels_last          CPU autocast / memory-format options (off: slower here)
+    max_time_s                   optional wall-clock cap (stops after the current epoch)
+    """
 
     size: int = 64
     channels: tuple[int, ...] = (8, 16, 32, 64, 128)
@@ -193,7 +205,7 @@ def train_autoencoder(
         model = DepthAutoencoder(arch)
         if cfg.channels_last:
             model = model.to(memory_format=torch.channels_last)
-        opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        opt = make_adam(model.parameters(), cfg.lr, cfg.weight_decay)
         stopper = EarlyStopper(cfg.patience, cfg.min_delta)
         rep = Reporter("autoencoder", cfg.epochs, progress, should_cancel)
         best_state = {k: v.clone() for k, v in model.state_dict().items()}

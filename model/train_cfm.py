@@ -48,6 +48,7 @@ from model.training import (
     Reporter,
     TrainingDataError,
     balanced_batches,
+    make_adam,
     seeded,
     torch_threads,
 )
@@ -58,13 +59,30 @@ VAL_T = 8  # fixed t values per validation pair: (k + 0.5) / VAL_T
 
 @dataclass
 class CFMConfig:
-    """CFM training configuration (JSON-serialisable)."""
+    """CFM training configuration (JSON-serialisable; pass a dict of these fields).
+
+    rot_mode        "quat_lerp" (paper) or "so3_geodesic" (slerp path, 6-D velocity)
+    hidden, norm    MLP hidden sizes (DESIGN §5: 128-256-256-128) and "batch"|"layer"|"none"
+    epochs          maximum passes over the training pairs (paper: 2000)
+    batch_size      pairs per step; batches are near-equal, never of one (≥ N → full batch)
+    lr, lr_schedule Adam learning rate; "cosine" decay to 5 % over ``epochs`` or "constant"
+    weight_decay    Adam L2 term;  cond_noise: std of Gaussian noise on standardised c (0 = off)
+    val_fraction    share of each seen object's pairs held out (split_by "pair" or "capture")
+    holdout_objects "auto" (1 object when ≥ 4 objects, else 0), a count, or a list of names
+    split_seed/seed split and training seeds (training is deterministic for a seed)
+    patience        early-stopping patience in epochs on the validation loss (None = off);
+                    the validation loss is computed every ``val_every`` epochs at fixed t
+    threads         torch threads while training (1 is fastest on a shared 2-core CPU)
+    train_delta     also train the direct-Δ baseline (``delta_epochs``, default ``epochs``)
+    eval_method     ODE solver for the held-out metrics ("dopri5" | "euler", ``eval_steps``)
+    shuffle_seed    seed of the derangement used by the shuffled-condition baseline
+    """
 
     rot_mode: str = "quat_lerp"
     hidden: tuple[int, ...] = (128, 256, 256, 128)
     norm: str = "batch"
     epochs: int = 2000
-    batch_size: int = 128
+    batch_size: int = 256
     lr: float = 1e-3
     lr_schedule: str = "cosine"
     weight_decay: float = 0.0
@@ -195,7 +213,7 @@ def fit_network(
     ``sample(idx, t)`` returns ``(x, t, c, target)`` for the training pairs ``idx``;
     ``val_sample()`` the same for the validation set (fixed t), or None.
     """
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    opt = make_adam(net.parameters(), cfg.lr, cfg.weight_decay)
     sched = (
         torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, epochs), eta_min=cfg.lr * 0.05)
         if cfg.lr_schedule == "cosine"

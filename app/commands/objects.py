@@ -10,7 +10,7 @@ import argparse
 import json
 import sys
 
-from collector.objects import CATEGORIES
+CATEGORIES = ("cylindrical", "rectangular", "spherical", "flat", "other")  # = collector.objects.CATEGORIES; not imported: trimesh would slow every CLI start
 
 
 def register(sub) -> None:

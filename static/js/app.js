@@ -86,4 +86,11 @@ document.getElementById("login-form").addEventListener("submit", (ev) => {
 document.getElementById("logout").addEventListener("click", () => logout());
 for (const b of document.querySelectorAll("#tabs button")) b.addEventListener("click", () => showTab(b.dataset.tab));
 initTraining(opts);
+// A login link (`softgrasp demo` prints one) carries ?token=...: keep it, then drop it
+// from the address bar so it is not left in the history or shared by copy-paste.
+const linkToken = new URLSearchParams(location.search).get("token");
+if (linkToken) {
+  setToken(linkToken);
+  history.replaceState(null, "", location.pathname + location.hash);
+}
 if (getToken()) login();

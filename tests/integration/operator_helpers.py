@@ -80,8 +80,9 @@ class ProtocolClient:
         """Drag start, one update per (wxyz, position), drag end — as the browser does."""
         self.send("TransformControlsDragStartMessage", name=name, owner=str(owner))
         for wxyz, position in poses:
-            self.send("TransformControlsUpdateMessage", name=name, wxyz=tuple(wxyz),
-                      position=tuple(position), owner=str(owner))
+            self.send("TransformControlsUpdateMessage", name=name,
+                      wxyz=tuple(map(float, wxyz)), position=tuple(map(float, position)),
+                      owner=str(owner))
         self.send("TransformControlsDragEndMessage", name=name, owner=str(owner))
 
     def trigger(self, command: Any) -> None:

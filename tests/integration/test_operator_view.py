@@ -67,8 +67,8 @@ def captured(world):
     view.capture_panel.object.value = OBJECT
     view.capture_panel.seed.value = SEED
     client.set_gui(view.capture_panel.button, True)
-    _wait(lambda: view.session.selected is not None and view.scene.gizmo is not None,
-          what="capture")
+    _wait(lambda: "capture" in view.timings and not view.adjust_panel.sliders["depth"].disabled,
+          what="capture drawn and the sliders enabled")
     assert len(view.scene.proposal_handles) == len(view.session.proposals) > 1
     return view
 
@@ -115,18 +115,25 @@ def test_gizmo_drag_is_clipped_on_the_server_and_syncs_the_sliders(world, captur
 
 def test_save_by_command_and_the_double_click_guard(world, captured):
     st, _server, _station, client, view = world
+    client.set_gui(view.adjust_panel.reset, True)
+    _wait(lambda: view.session.offsets.is_zero(), what="reset")
     client.set_gui(view.adjust_panel.sliders["depth"], 20.0)
     _wait(lambda: abs(view.session.offsets.depth - 0.02) < 1e-12, what="depth")
     before = len(_pairs(st.ctx))
     client.trigger(view.commands["Save pair"])  # keyboard "S"
     _wait(lambda: len(_pairs(st.ctx)) == before + 1, what="save by command")
-    client.set_gui(view.trial_panel.save, True)  # a double click: two more clicks
+    client.set_gui(view.trial_panel.save, True)  # the same pose again: refused
+    client.set_gui(view.adjust_panel.sliders["depth"], 21.0)
+    _wait(lambda: abs(view.session.offsets.depth - 0.021) < 1e-12, what="depth 21 mm")
+    client.set_gui(view.trial_panel.save, True)  # a double click on a new pose
     client.set_gui(view.trial_panel.save, True)
+    _wait(lambda: len(_pairs(st.ctx)) >= before + 2, what="second save")
     time.sleep(1.0)
     rows = _pairs(st.ctx)
-    assert len(rows) == before + 1
-    rigid, soft = Pose.from_array7(rows[-1].rigid_pose), Pose.from_array7(rows[-1].soft_pose)
-    assert np.allclose(soft.relative_to(rigid).xyz, [0.02, 0, 0], atol=1e-9)
+    assert len(rows) == before + 2  # one pair per pose, whatever the clicks
+    for row, mm in zip(rows[-2:], (20.0, 21.0), strict=True):
+        rigid, soft = Pose.from_array7(row.rigid_pose), Pose.from_array7(row.soft_pose)
+        assert np.allclose(soft.relative_to(rigid).xyz, [mm / 1000, 0, 0], atol=1e-9)
     client.trigger(view.commands["Undo last save"])
     _wait(lambda: _pairs(st.ctx)[-1].deleted_at is not None, what="undo")
 
@@ -134,8 +141,8 @@ def test_save_by_command_and_the_double_click_guard(world, captured):
 def test_execute_animates_and_the_label_writes_the_trial(world, captured):
     st, _server, _station, client, view = world
     client.set_gui(view.trial_panel.execute, True)
-    _wait(lambda: view.session.pending is not None, what="execute")
-    assert not view.trial_panel.success.disabled and view.trial_panel.execute.disabled
+    _wait(lambda: not view.trial_panel.success.disabled, what="execute")
+    assert view.session.pending is not None and view.trial_panel.execute.disabled
     anim = view.scene.scene._handle_from_node_name.get("/capture/anim/finray")
     assert anim is not None
     start = np.array(anim.position)
