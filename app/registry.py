@@ -171,10 +171,14 @@ class ModelRegistry:
             self._checked_at = -1e9
 
     def active(self) -> int | None:
-        """The active CFM ModelVersion id (re-read at most every ``check_interval_s``)."""
+        """The active CFM ModelVersion id (re-read at most every ``check_interval_s``).
+
+        "No model" is not cached: until one is active every call asks the database (one
+        indexed query), so the first activation — by any process — shows at once.
+        """
         now = time.monotonic()
         with self._lock:
-            if now - self._checked_at >= self.check_interval_s:
+            if self._active_id is None or now - self._checked_at >= self.check_interval_s:
                 self._active_id = active_model_id(self.ctx.engine)
                 self._checked_at = now
             return self._active_id

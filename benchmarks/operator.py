@@ -44,7 +44,7 @@ def _report(name: str, values: list[float], ref: list[float], budget_ms: float) 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data-dir", type=Path, default=None)
-    ap.add_argument("--repeats", type=int, default=3, help="captures (each 20 selections)")
+    ap.add_argument("--repeats", type=int, default=5, help="captures (each 20 selections)")
     ap.add_argument("--tiny-model", action="store_true",
                     help="train a tiny AE + CFM on the benchmark's own pairs (≈ 20 s) so the "
                          "preview path is timed with a real model")
@@ -86,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
         cap_ms, cap_ref, sel_ms, sel_ref, sld_ms, sld_ref = [], [], [], [], [], []
         giz_ms: list[float] = []
         captures = []
+        view.capture_panel.object.value = objects[0]  # warm-up (imports, mesh caches)
+        view.capture_panel.seed.value = 99
+        view.do_capture()
         for k in range(args.repeats):
             name = objects[k % len(objects)]
             view.capture_panel.object.value = name

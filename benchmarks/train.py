@@ -77,10 +77,12 @@ def _ours(epochs: int, batch_size: int, threads: int, q) -> None:
            "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
 
 
-def _reference(epochs: int, q) -> None:
-    """The plain loop: DataLoader, batch 64, default threads, per-batch t ~ U(0, 1)."""
+def _reference(epochs: int, threads: int | None, q) -> None:
+    """The plain loop: DataLoader, batch 64, default threads (or ``threads``), per-batch t ~ U(0, 1)."""
     from torch.utils.data import DataLoader, TensorDataset
 
+    if threads:
+        torch.set_num_threads(threads)
     from model.paths import prepare_pairs
     from model.velocity import VelocityField
 
@@ -122,8 +124,11 @@ def bench_cfm(epochs: int) -> None:
     runs = {}
     for label, (bs, th) in {"ours (batch 256, 1 thread)": (256, 1), "ours (batch 256, 2 threads)": (256, 2)}.items():
         runs[label] = _child(_ours, epochs, bs, th)
-    ref = _child(_reference, epochs)
+    ref = _child(_reference, epochs, None)
+    ref1 = _child(_reference, epochs, 1)
     scale = 2000 / epochs
+    print(f"  {'reference, 1 thread':<30} wall {ref1['time_s']:7.2f} s cpu {ref1['cpu_s']:7.2f} s"
+          f"  (→ wall {ref1['time_s'] * scale:6.1f} s per 2000 ep)")
     print(f"  {'reference: DataLoader, batch 64':<30} wall {ref['time_s']:7.2f} s cpu {ref['cpu_s']:7.2f} s"
           f"  (→ wall {ref['time_s'] * scale:6.1f} s per 2000 ep)  loss {ref['train_loss']:.4f}"
           f"  peak RSS {ref['maxrss_mb']:.0f} MB")
@@ -131,7 +136,8 @@ def bench_cfm(epochs: int) -> None:
         print(f"  {label:<30} wall {r['time_s']:7.2f} s cpu {r['cpu_s']:7.2f} s"
               f"  (→ wall {r['time_s'] * scale:6.1f} s per 2000 ep)  loss {r['train_loss']:.4f}"
               f"  val {r['val_loss']:.4f}  peak RSS {r['maxrss_mb']:.0f} MB"
-              f"  ratio vs reference: wall {ref['time_s'] / r['time_s']:.2f}×, cpu {ref['cpu_s'] / r['cpu_s']:.2f}×")
+              f"  ratio vs reference: wall {ref['time_s'] / r['time_s']:.2f}×, cpu {ref['cpu_s'] / r['cpu_s']:.2f}×"
+              f"; vs 1-thread reference: wall {ref1['time_s'] / r['time_s']:.2f}×")
     print("  (cpu = process CPU seconds; on a shared machine wall time includes waiting for a core)")
     print("  budget: ≤ 10 s per 2000 epochs, ratio ≥ 2×, peak memory ≤ 1.5 GB")
 

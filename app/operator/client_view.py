@@ -151,6 +151,7 @@ class ClientView:
             self.render_capture()
             self.notify("Capture saved", f"capture #{self.session.capture.id}, "
                         f"{len(self.session.proposals)} proposals", "green", 3.0)
+            self.render_counters()
 
         self._run("capture", go, busy=True)
 
@@ -248,7 +249,8 @@ class ClientView:
     def do_execute(self) -> None:
         def go() -> None:
             pending = self.session.execute()
-            self.scene.animate(pending.waypoints)
+            if not pending.blind:  # blind: the motion would reveal which pose ran
+                self.scene.animate(pending.waypoints)
             self.notify("Trial recorded", f"trial #{pending.trial_id} (pending label)", "green")
             self.render_buttons()
 

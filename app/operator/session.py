@@ -387,37 +387,14 @@ class OperatorSession:
         with self._write_lock:
             last = self.saved_history[-1]
             try:
-                if self.is_admin:
-                    pair = _services().delete_pair(self.ctx, last.pair_id, self.operator)
-                else:
-                    pair = self._undo_own_pair(last.pair_id)
+                # allow_own: undoing one's own save is not deleting others' data
+                pair = _services().delete_pair(self.ctx, last.pair_id, self.operator,
+                                               allow_own=True)
             except _refusals() as exc:
                 raise StationError(str(exc), "Undo refused") from None
             self.saved_history.pop()
             self.last_saved = self.saved_history[-1] if self.saved_history else None
             return pair
-
-    def _undo_own_pair(self, pair_id: int) -> Any:
-        """Soft-delete a pair this operator saved in this tab (``services.delete_pair`` is
-        admin-only; undoing one's own last save is not a deletion of others' data)."""
-        from sqlmodel import col, select
-
-        from app.services.errors import Forbidden, NotFound
-        from db.models import GraspPair, utcnow
-
-        with self.ctx.transaction() as s:
-            pair = s.exec(select(GraspPair).where(col(GraspPair.id) == pair_id)).first()
-            if pair is None:
-                raise NotFound(f"no pair with id {pair_id}", "pair_id")
-            if pair.operator_id != self.operator.id:
-                raise Forbidden("only the operator who saved a pair can undo it", "pair_id")
-            if pair.deleted_at is None:
-                pair.deleted_at = utcnow()
-                if hasattr(pair, "deleted_by_id"):
-                    pair.deleted_by_id = self.operator.id
-                s.add(pair)
-                s.flush()
-        return pair
 
     # ------------------------------------------------------------------ execute / label
     @property

@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import random
 import threading
@@ -98,8 +99,9 @@ class OperatorStation:
                 token = client.local_storage.get_item(TOKEN_KEY, timeout=3.0)
             except Exception:
                 token = None
-        if token:
-            view.try_login(token, remember=True)
+        if token and not view.try_login(token, remember=True):
+            with contextlib.suppress(Exception):  # a stale stored token: forget it
+                client.local_storage.remove_item(TOKEN_KEY)
 
     def _on_disconnect(self, client: Any) -> None:
         with self._lock:

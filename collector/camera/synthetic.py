@@ -142,14 +142,27 @@ def _mesh_arrays(name: str) -> tuple[np.ndarray, np.ndarray]:
             np.ascontiguousarray(mesh.faces, dtype=np.uint32))
 
 
+# Hue bands objects may take: reds to yellows and blues. Greens, cyans and magentas are
+# kept for the operator station's overlays (Fin-ray green, CFM cyan, rigid magenta).
+OBJECT_HUE_BANDS = ((0.0, 0.16), (0.58, 0.70))
+
+
 def object_rgb(name: str) -> np.ndarray:
-    """A stable colour in [0, 1]³ for an object name (hash → hue; bright, saturated)."""
+    """A stable colour in [0, 1]³ for an object name: sha1(name) → a hue in
+    :data:`OBJECT_HUE_BANDS` (value 0.9, saturation 0.65)."""
+    import colorsys
+
     h = int(hashlib.sha1(name.encode()).hexdigest()[:8], 16) / 0xFFFFFFFF
-    i = int(h * 6) % 6
-    f = h * 6 - int(h * 6)
-    v, s = 0.9, 0.65
-    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
-    return np.array([(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i])
+    widths = [hi - lo for lo, hi in OBJECT_HUE_BANDS]
+    x = h * sum(widths)
+    for (lo, _), w in zip(OBJECT_HUE_BANDS, widths, strict=True):
+        if x <= w:
+            hue = lo + x
+            break
+        x -= w
+    else:  # pragma: no cover - h ≤ 1 always lands in a band
+        hue = OBJECT_HUE_BANDS[-1][1]
+    return np.array(colorsys.hsv_to_rgb(hue, 0.65, 0.9))
 
 
 def _table_arrays(size: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:

@@ -99,3 +99,38 @@ def test_blind_trials_pick_rigid_or_cfm_and_reveal_after_the_label(world):
     assert set(sources) == {"rigid", "cfm"}
     with st.ctx.session() as db:
         assert len(db.exec(select(Trial).where(Trial.blind)).all()) == 6
+
+
+def test_the_station_refreshes_every_tab_when_the_active_model_changes(world):
+    """The station's watcher polls the registry; a new active model re-draws the preview."""
+    import time
+
+    import viser
+
+    from app.operator.station import OperatorStation
+    from tests.integration.operator_helpers import ProtocolClient
+
+    st, capture, (a, b) = world
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    station = OperatorStation(server, st.ctx, registry=ModelRegistry(st.ctx, check_interval_s=0.0),
+                              poll_s=0.1).attach()
+    client = ProtocolClient(server.get_port())
+    try:
+        deadline = time.monotonic() + 60
+        while not station.views and time.monotonic() < deadline:
+            time.sleep(0.02)
+        view = next(iter(station.views.values()))
+        station.current.set(st.operator.id, capture.id)
+        assert view.try_login(st.operator_token, remember=False)  # resumes the capture
+        assert view.session.preview.status == "ok" and view.session.preview.model_version_id == a
+        assert view.scene.preview_mesh.visible and view.scene.flow is not None
+        activate_model(st.ctx, b)
+        while view.session.preview.model_version_id != b and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert view.session.preview.model_version_id == b
+        assert np.allclose(view.scene.preview_mesh.position, view.session.preview.pose.xyz)
+    finally:
+        activate_model(st.ctx, a)
+        client.close()
+        station.stop()
+        server.stop()

@@ -238,3 +238,20 @@ def test_broken_model_gives_an_error_preview_and_saving_still_works(station, cap
             row = db.get(ModelVersion, mv_id)
             row.active = False
             db.add(row)
+
+
+def test_simulated_robot_suggests_the_measured_outcome(station, captured):
+    from collector.robot import get_robot
+
+    s = _session(station, captured, robot=get_robot("sim"))
+    s.select(0)
+    pending = s.execute()
+    assert pending.suggested in ("success", "failure")
+    assert [w[1] for w in pending.waypoints][:2] == ["pregrasp", "grasp"]
+    with station.ctx.session() as db:
+        row = db.get(Trial, pending.trial_id)
+    assert row.outcome == "pending"  # a suggestion only, until the operator labels
+    assert row.suggested_outcome == pending.suggested and row.measurements
+    trial, _ = s.label(pending.suggested)
+    with station.ctx.session() as db:
+        assert db.get(Trial, trial.id).outcome == pending.suggested

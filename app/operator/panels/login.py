@@ -11,7 +11,8 @@ class LoginPanel:
         gui = view.client.gui
         self.modal = gui.add_modal("softgrasp operator station — log in")
         with self.modal:
-            gui.add_markdown("Enter your operator token (ask an admin: `softgrasp db create-operator`).")
+            gui.add_markdown("Enter your operator token (an admin creates one with "
+                             "`softgrasp db create-operator NAME`).")
             self.token = gui.add_text("Token", prefill, hint="operator token")
             self.button = gui.add_button("Log in", color="green")
         self.button.on_click(self._on_click)
