@@ -25,7 +25,6 @@ Wilson interval for k successes of n at z = 1.96:
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,6 +32,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from app.intervals import wilson_interval
 
 VALIDATION_SEED_BASE = 900_000
 AE_SEED_BASE = 500_000  # extra depth-only scenes for the autoencoder (the paper pre-trained it
@@ -73,15 +74,7 @@ class ExperimentConfig:
                    ae_extra_scenes=2)
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of k successes in n trials ((0, 1) when n = 0)."""
-    if n == 0:
-        return 0.0, 1.0
-    p = k / n
-    den = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / den
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, c - h), min(1.0, c + h)
+wilson = wilson_interval  # 95 % Wilson score interval, see app.intervals
 
 
 def _cell(k: int, n: int) -> dict[str, Any]:

@@ -19,13 +19,13 @@ seen/unseen fold over those few rows happens here.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from fastapi import APIRouter, Query
 from sqlalchemy import case, desc, func, select
 
 from app.deps import ContextDep, CurrentOperator
+from app.intervals import wilson_interval
 from app.worker.claim import as_utc
 from db.models import Capture, GraspPair, ModelVersion, ObjectInfo, Operator, Trial
 
@@ -33,21 +33,6 @@ router = APIRouter(tags=["stats"])
 
 GP, CAP, OBJ, OP, TR, MV = (t.__table__ for t in
                             (GraspPair, Capture, ObjectInfo, Operator, Trial, ModelVersion))
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval for a binomial proportion.
-
-    ``centre = (p̂ + z²/2n) / (1 + z²/n)``, ``half = z·sqrt(p̂(1−p̂)/n + z²/4n²) / (1 + z²/n)``
-    with ``p̂ = s/n``; ``(0, 1)`` when ``n = 0``.
-    """
-    if n <= 0:
-        return 0.0, 1.0
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 @router.get("/stats/pairs")
