@@ -400,9 +400,9 @@ class OperatorSession:
     @property
     def robot(self) -> Any:
         if self._robot is None:
-            from collector.robot import get_robot
+            from collector.robot import robot_from_settings
 
-            self._robot = get_robot(self.ctx.settings.robot)
+            self._robot = robot_from_settings(self.ctx.settings)
         return self._robot
 
     def execute(self, blind: bool | None = None) -> PendingTrial:

@@ -43,7 +43,7 @@ class OperatorStation:
     """Attach with ``OperatorStation(server, ctx).attach()`` after ``build_context``.
 
     ``registry``: an ``app.registry.ModelRegistry`` (created from ``ctx`` when omitted and
-    available); ``robot``: an execution backend (default ``get_robot(settings.robot)``);
+    available); ``robot``: an execution backend (default ``robot_from_settings(settings)``);
     ``prefill_token``: shown pre-filled in the login modal (for a local demo only).
     """
 

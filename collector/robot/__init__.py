@@ -15,7 +15,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from collector.robot.base import ExecutionResult, Robot  # noqa: E402
 from collector.robot.lift import LiftResult, simulate_lift  # noqa: E402
 
-__all__ = ["ExecutionResult", "LiftResult", "Robot", "get_robot", "simulate_lift"]
+__all__ = ["ExecutionResult", "LiftResult", "Robot", "get_robot", "robot_from_settings",
+           "simulate_lift"]
 
 
 def get_robot(name: str, **kwargs):
@@ -23,3 +24,10 @@ def get_robot(name: str, **kwargs):
     from collector.robot.backends import get_robot as _get
 
     return _get(name, **kwargs)
+
+
+def robot_from_settings(settings):
+    """The backend ``settings.robot`` names, configured from the settings (see :mod:`.backends`)."""
+    from collector.robot.backends import robot_from_settings as _from
+
+    return _from(settings)

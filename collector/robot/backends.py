@@ -160,3 +160,11 @@ def get_robot(name: str, **kwargs: Any):
     if name == "franka":
         return FrankaRobot(**kwargs)
     raise ValueError(f"robot: unknown backend {name!r}; expected one of {BACKENDS}")
+
+
+def robot_from_settings(settings: Any):
+    """The backend named by ``settings.robot``, with ``settings.robot_ip`` for ``franka``."""
+    name = settings.robot
+    if name == "franka":
+        return get_robot(name, ip=getattr(settings, "robot_ip", None))
+    return get_robot(name)

@@ -3,6 +3,7 @@ import { api, getToken, setToken } from "./api.js";
 import { renderDataset } from "./dataset.js";
 import { renderEvaluation } from "./evaluation.js";
 import { renderModels } from "./models.js";
+import { initExport } from "./export.js";
 import { initTraining, renderTraining } from "./training.js";
 
 let me = null;
@@ -86,6 +87,7 @@ document.getElementById("login-form").addEventListener("submit", (ev) => {
 document.getElementById("logout").addEventListener("click", () => logout());
 for (const b of document.querySelectorAll("#tabs button")) b.addEventListener("click", () => showTab(b.dataset.tab));
 initTraining(opts);
+initExport(opts);
 // A login link (`softgrasp demo` prints one) carries ?token=...: keep it, then drop it
 // from the address bar so it is not left in the history or shared by copy-paste.
 const linkToken = new URLSearchParams(location.search).get("token");

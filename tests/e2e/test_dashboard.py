@@ -81,6 +81,16 @@ def test_dashboard_retrain_flow(served, artifacts_dir):
         page.wait_for_function("() => [...document.querySelectorAll('#recent-pairs img')]"
                                ".some(i => i.src.startsWith('blob:') && i.naturalWidth > 0)")
         page.screenshot(path=str(artifacts_dir / "dashboard-dataset.png"), full_page=True)
+        # Export button: a csv download with one line per live pair (+ header)
+        page.select_option("#export-format", "csv")
+        with page.expect_download(timeout=60_000) as dl:
+            page.click("#export-button")
+        download = dl.value
+        assert download.suggested_filename.endswith(".csv")
+        csv_path = artifacts_dir / "dashboard-export.csv"
+        download.save_as(str(csv_path))
+        assert len(csv_path.read_text().strip().splitlines()) == 1 + 32
+        page.wait_for_selector("#export-status:has-text('saved')")
 
         page.click("#tabs button[data-tab=training]")
         page.fill("#opt-epochs", "400")
