@@ -59,7 +59,7 @@ if ! $VPY -c "import torch" 2>/dev/null; then
     echo "setup: installing torch==2.13.0 (CPU build)"
     $VPY -m pip install -q "torch==2.13.0"
 fi
-TORCH_VER=$($VPY -c "import torch; print(torch.__version__.split('+')[0])")
+TORCH_VER=$($VPY -W ignore -c "import torch; print(torch.__version__.split('+')[0])" 2>/dev/null)
 pin=$(mktemp)
 echo "torch==${TORCH_VER}" > "$pin"
 echo "setup: installing softgrasp${extras} (torch ${TORCH_VER} kept)"
