@@ -51,7 +51,10 @@ DEFAULT_SEEN = (
     "017_orange", "sphere_r35",                     # spherical
     "plate_120x80x10", "026_sponge",                # flat
 )
-DEFAULT_UNSEEN = ("002_master_chef_can", "008_pudding_box", "013_apple", "plate_150x150x8")
+# One per category. Every default fits the 100 mm aperture from above (the first defaults,
+# 002_master_chef_can, 008_pudding_box and plate_150x150x8, do not: 0 % in every condition);
+# ``softgrasp experiment`` warns about such objects.
+DEFAULT_UNSEEN = ("cylinder_r35_h80", "061_foam_brick", "013_apple", "042_adjustable_wrench")
 
 
 @dataclass

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
@@ -47,7 +48,34 @@ def _names(text: str | None, default, flag: str) -> tuple[str, ...]:
             get_object(n)
         except UnknownObjectError as exc:
             raise CLIError(f"{flag}: {exc}") from exc
+        too_wide = footprint_too_wide(n)
+        if too_wide:
+            print(f"softgrasp experiment: warning: {flag} {n}: {too_wide}", file=sys.stderr)
     return names
+
+
+def footprint_too_wide(name: str) -> str | None:
+    """Why ``name`` cannot be grasped across from above, or None.
+
+    A top-down parallel grasp closes across the footprint, so for a (nearly) convex object
+    — volume ≥ 85 % of its convex hull's — the narrowest horizontal extent of the resting
+    pose must fit the jaw aperture ``collector.grasping.grippers.MAX_WIDTH``. Non-convex or
+    open meshes (a wrench's handle fits where its head does not) are not judged.
+    """
+    import numpy as np
+
+    from collector.grasping.grippers import MAX_WIDTH
+    from collector.objects import get_object, resting_pose
+
+    mesh = get_object(name).mesh()
+    if not mesh.is_watertight or mesh.volume < 0.85 * mesh.convex_hull.volume:
+        return None
+    verts = resting_pose(name).transform_points(mesh.vertices)
+    ext = np.ptp(verts[:, :2], axis=0)
+    if float(ext.min()) <= MAX_WIDTH:
+        return None
+    return (f"its footprint ({ext[0] * 1000:.0f} × {ext[1] * 1000:.0f} mm) is wider than the "
+            f"grippers' {MAX_WIDTH * 1000:.0f} mm aperture: no top-down grasp can succeed")
 
 
 def run(args: argparse.Namespace) -> int:

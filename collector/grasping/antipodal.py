@@ -16,7 +16,10 @@ Pipeline (all steps vectorised with numpy; a KD-tree answers the neighbourhood q
    radius search, :func:`collector.scene.estimate_normals`), facing the camera.
    **Occlusion**: :func:`occlusion_shadows` adds the surface of the camera's shadow behind
    each silhouette (a single view cannot see what is behind it; the detector treats it as
-   solid); silhouette points themselves are edges and never contacts.
+   solid); silhouette points themselves are edges and never contacts. An object thinner
+   than the depth-jump threshold (a 10 mm plate) shows no jump at its edge: its silhouette
+   is found against the table instead (``thin_silhouettes``), and its shadow gets half
+   steps over the first 15 mm so its side walls carry several contact samples.
 4. **Seeds**: object points, one per ``seed_spacing`` cell, ``num_seeds`` drawn with a
    seeded RNG.
 5. **Local frames**: for each seed, the normal covariance ``M = Σ nᵢ nᵢᵀ`` over neighbours
@@ -25,7 +28,10 @@ Pipeline (all steps vectorised with numpy; a KD-tree answers the neighbourhood q
    ``a`` about ``n`` by k·π/num_spins (flat faces have no curvature axis).
 6. **Hand search**: for ``num_rotations`` angles ``θ`` about the frame axis ``z``,
    approach ``x = −(cos θ n + sin θ (z × n))``, closing ``y = z × x``; for each of
-   ``placements`` offsets ``y₀`` of the open hand (aperture ``max_width``) along ``y``.
+   ``placements`` offsets ``y₀`` of the open hand (aperture ``max_width``) along ``y``,
+   plus (``centre_placement``) the offset centring the hand on the object points within
+   reach (:func:`centred_placement`; an object nearly as wide as the aperture fits only
+   there).
    The parallel-jaw box model (grasp frame, tips at ``x = s``):
    fingers ``x ∈ (s − L, s)``, ``|y − y₀| ∈ (W/2, W/2 + f)``, palm ``x ∈ (s − L − p, s − L]``
    spanning both fingers, and an approach corridor of the palm's cross-section behind it;
@@ -37,7 +43,9 @@ Pipeline (all steps vectorised with numpy; a KD-tree answers the neighbourhood q
    surface; ``depth = s − x_top`` must be ≥ ``min_depth``.
 7. **Closing**: the enclosed points (between the open fingers, ``x < s``) span
    ``[y_min, y_max]``; the grasp is re-centred there, ``width = y_max − y_min + 2·margin``
-   (≤ ``max_width``), centre ``t = o + x_top·x + y_c·y``.
+   (≤ ``max_width``; the margin may shrink to ``min_width_margin`` per side to fit,
+   by default it does not: a partial view under-estimates spans), centre
+   ``t = o + x_top·x + y_c·y``.
 8. **Antipodal test**: each finger's contact is the enclosed point within ``contact_band``
    of its extreme that maximises ``cos θ − w·|x − x_mid|`` (``cos θ``: alignment of its
    normal with the finger's push direction, ``+y`` on the right, ``−y`` on the left;
@@ -116,6 +124,7 @@ class DetectorConfig:
     num_spins: int = 4
     rotation_range: float = np.deg2rad(80.0)
     placements: tuple[float, ...] = (-0.015, 0.0, 0.015)
+    centre_placement: bool = True
     max_view_angle: float = np.deg2rad(75.0)
     hand_radius: float = 0.12
     hand_neighbours: int = 768
@@ -128,6 +137,7 @@ class DetectorConfig:
     min_depth: float = 0.005
     max_depth: float = 0.04
     width_margin: float = 0.008
+    min_width_margin: float = 0.008  # = width_margin: tighter clearance penetrated (see notes)
     min_width: float = 0.01
     contact_band: float = 0.003
     mid_depth_weight: float = 1.0
@@ -137,6 +147,7 @@ class DetectorConfig:
     table_margin: float = 0.002
     shadows: bool = True
     shadow_step: float = 0.005
+    thin_silhouettes: bool = True
     nms_translation: float = 0.03
     max_grasps: int = 100
     nms_rotation: float = np.deg2rad(30.0)
@@ -211,6 +222,8 @@ def occlusion_shadows(
     max_length: float = 0.15,
     jump: float = 0.01,
     smooth_contact_depth: float = 0.01,
+    fine_depth: float = 0.015,
+    table_silhouettes: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points on the surface of the camera's shadow behind each object's silhouette.
 
@@ -229,6 +242,11 @@ def occlusion_shadows(
     Behind a crease (a box's or a can's top edge) the hidden wall is taken as straight.
     At a corner of the contour (the resultant length of the neighbouring contour directions
     is below 0.95) no direction is the surface normal: those shadows are never contacts.
+    ``table_silhouettes``: a camera-facing point (normal within 30° of the ray) that is
+    off-centre among its *object* neighbours is on the silhouette too (the table is never
+    the object's surface), which finds the edges of objects thinner than ``jump``; those
+    thin silhouettes get extra half steps within ``fine_depth`` (a 10 mm wall gets several
+    shadow samples instead of one).
     Returns ``(shadow points (M, 3), shadow normals (M, 3), contour point indices)``.
     """
     obj_idx = np.flatnonzero(object_mask)
@@ -244,11 +262,30 @@ def occlusion_shadows(
     nb = np.asarray(nb).reshape(len(obj_idx), k)
     have = nb < len(points)
     nbc = np.where(have, nb, 0)
-    same = have & (np.abs(points[nbc, 2] - points[obj_idx, 2][:, None]) < jump)
+    d_z = np.abs(points[nbc, 2] - points[obj_idx, 2][:, None]) < jump
+    pca = estimate_normals(points[obj_idx], 3.0 * voxel, 20)  # image normals fail at contours
+    ray_o = points[obj_idx] / np.linalg.norm(points[obj_idx], axis=1, keepdims=True)
+    facing = np.abs(np.sum(pca * ray_o, axis=1)) >= np.cos(np.pi / 6)
+
+    def off_centre(same: np.ndarray) -> np.ndarray:
+        cnt = np.maximum(same.sum(axis=1), 1)
+        mean_uv = np.einsum("nk,nkd->nd", same, uv[nbc]) / cnt[:, None]
+        return np.linalg.norm(uv[obj_idx] - mean_uv, axis=1) > 0.25 * rho
+
+    # (1) a depth jump of more than ``jump`` to the neighbours; (2) ``table_silhouettes``:
+    # the table is never the object's surface, so a camera-facing object point (normal
+    # within 30° of the ray) off-centre among its *object* neighbours is on the silhouette
+    # even when the object is thinner than ``jump`` (a plate, a wrench); the foot of a
+    # visible side wall (not facing the camera) is not.
+    same = have & d_z
+    contour = off_centre(same)
+    thin = np.zeros(len(obj_idx), bool)
+    if table_silhouettes:
+        same_obj = same & object_mask[nbc]
+        thin = off_centre(same_obj) & facing & ~contour
+        contour |= thin
+        same = np.where(thin[:, None], same_obj, same)
     cnt = np.maximum(same.sum(axis=1), 1)
-    mean_uv = np.einsum("nk,nkd->nd", same, uv[nbc]) / cnt[:, None]
-    off = uv[obj_idx] - mean_uv
-    contour = np.linalg.norm(off, axis=1) > 0.25 * rho
     if not contour.any():
         return empty
     src = obj_idx[contour]
@@ -260,8 +297,8 @@ def occlusion_shadows(
     norm = np.linalg.norm(out, axis=1)
     good = norm > 1e-6
     p, ray, out = p[good], ray[good], out[good] / norm[good, None]
-    pca = estimate_normals(points[obj_idx], 3.0 * voxel, 20)  # image normals fail at contours
-    pca_src = pca[np.searchsorted(obj_idx, src)][good]
+    pca_src = pca[contour][good]
+    thin = thin[contour][good]
     smooth = np.abs(np.sum(pca_src * ray, axis=1)) < np.cos(np.pi / 4)
     src = src[good]
     if len(p) >= 3:  # smooth the contour directions along the contour (within 2 voxels)
@@ -276,10 +313,15 @@ def occlusion_shadows(
         out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
     else:
         straight = np.ones(len(p), bool)
+    # steps of ``step``, plus half steps within ``fine_depth`` behind a thin object's
+    # silhouette (rule 2: its side wall, lower than ``jump``, gets several samples)
     n_steps = int(np.ceil(max_length / step))
-    ks = np.arange(1, n_steps + 1) * step
+    coarse = np.arange(1, n_steps + 1) * step
+    half = np.arange(0.5, fine_depth / step, 1.0) * step
+    ks = np.concatenate([coarse, half])
     sh = p[:, None, :] + ks[None, :, None] * ray[:, None, :]  # (C, n_steps, 3)
     keep = np.ones(sh.shape[:2], bool)
+    keep[:, len(coarse):] = (thin & straight & ~smooth)[:, None]
     if plane is not None:
         keep &= sh @ plane[0] + plane[1] > 0.0
     nrm = np.broadcast_to(out[:, None, :], sh.shape).copy()
@@ -321,7 +363,7 @@ def evaluate_hands(
     y: np.ndarray,
     ny: np.ndarray,
     slab: np.ndarray,
-    y0: float,
+    y0: np.ndarray | float,
     cfg: DetectorConfig,
     tip_cap: np.ndarray | float = np.inf,
 ) -> _HandResult:
@@ -330,11 +372,13 @@ def evaluate_hands(
     ``x, y``: neighbour points in each candidate's local frame (origin at the seed, axes
     approach/closing); ``ny``: their normals' closing components; ``slab``: which of the K
     slots hold a real point with ``|z| < height/2`` (inside the hand's thickness).
-    ``tip_cap``: the deepest tip position the table allows (per candidate).
+    ``tip_cap``: the deepest tip position the table allows (per candidate); ``y₀`` a scalar
+    or one offset per candidate (:func:`centred_placement`).
     Implements steps 6–8 of the module docstring; one :class:`_HandResult` per candidate.
     """
     W, f, L = cfg.max_width, cfg.finger_width, cfg.finger_length
-    yy = y - y0
+    y0 = np.asarray(y0, dtype=y.dtype)
+    yy = y - y0[..., None]
     ayy = np.abs(yy)
     palm_band = slab & (ayy < W / 2 + f)
     finger_band = palm_band & (ayy > W / 2)
@@ -349,12 +393,15 @@ def evaluate_hands(
     y_max = _masked_max(yy, between)
     y_min = _masked_min(yy, between)
     with np.errstate(invalid="ignore"):
-        width = y_max - y_min + 2 * cfg.width_margin
+        span = y_max - y_min
+        # clearance width_margin per side, down to min_width_margin when the aperture is short
+        width = np.minimum(span + 2 * cfg.width_margin, W)
+        fits = span + 2 * cfg.min_width_margin <= W
     valid = (
         np.isfinite(x_top)
         & (depth >= cfg.min_depth - 1e-9)
         & (n_enc >= cfg.min_enclosed)
-        & (width <= W)
+        & fits
         & (width >= cfg.min_width)
     )
     band = cfg.contact_band
@@ -385,6 +432,27 @@ def evaluate_hands(
         contact_left=il,
         contact_right=ir,
     )
+
+
+def centred_placement(
+    x: np.ndarray, y: np.ndarray, slab: np.ndarray, cfg: DetectorConfig
+) -> np.ndarray:
+    """The finger placement ``y₀`` that centres the open hand on the object (per candidate).
+
+    Among the slab points within the hand's reach (``|y| < W/2 + f + max|placement|``) and
+    within ``max_depth`` of the first surface ``x_top``, ``y₀ = (y_max + y_min)/2``
+    (clipped to ``±W/2``; 0 where there are none). Fixed placements leave only a few mm of
+    slack for an object almost as wide as the aperture (a 80 mm plate in a 100 mm hand);
+    this one straddles it whenever it fits.
+    """
+    reach = cfg.max_width / 2 + cfg.finger_width + max(map(abs, cfg.placements), default=0.0)
+    band = slab & (np.abs(y) < reach)
+    x_t = _masked_min(x, band)
+    near = band & (x < (x_t + cfg.max_depth)[..., None])
+    with np.errstate(invalid="ignore"):
+        mid = (_masked_max(y, near) + _masked_min(y, near)) / 2
+    mid = np.where(np.isfinite(mid), mid, 0.0)
+    return np.clip(mid, -cfg.max_width / 2, cfg.max_width / 2).astype(y.dtype)
 
 
 def _table_clearance(
@@ -555,7 +623,8 @@ class AntipodalDetector:
         n_vis = len(pts)
         if cfg.shadows:
             sh_p, sh_n, contour = occlusion_shadows(
-                pts, normals, obj, plane, cfg.voxel_size, cfg.shadow_step
+                pts, normals, obj, plane, cfg.voxel_size, cfg.shadow_step,
+                table_silhouettes=cfg.thin_silhouettes,
             )
             # an occluding contour is an edge: its own normal is no contact normal (its
             # shadow carries the contact); a zero normal never passes the friction test
@@ -739,11 +808,14 @@ class AntipodalDetector:
             xy = np.matmul(rel_c[:, :, None], frames[..., :2])  # (S, P, R, k2, 2)
             ny = np.matmul(nrm_c[:, :, None], frames[..., 1:2])[..., 0]  # (S, P, R, k2)
             sl = np.broadcast_to(slab[:, :, None], ny.shape)
+            y0s: list = list(cfg.placements)
+            if cfg.centre_placement:
+                y0s.append(centred_placement(xy[..., 0], xy[..., 1], sl, cfg))
             results = [
                 evaluate_hands(
                     xy[..., 0], xy[..., 1], ny, sl, y0, cfg, tip_cap.reshape(S, P, R)
                 ).reshape(S, P * R)
-                for y0 in cfg.placements
+                for y0 in y0s
             ]
         else:
             results = self._search_loop(rel_c, nrm_c, slab, frames, tip_cap.reshape(S, P, R))
@@ -773,7 +845,7 @@ class AntipodalDetector:
         x_top = best.x_top[si, gi]
         centre = origin[si] + x_top[:, None] * A + best.y_centre[si, gi][:, None] * Y
         depth = best.tips[si, gi] - x_top
-        width = best.width[si, gi]
+        width = np.minimum(best.width[si, gi].astype(np.float64), cfg.max_width)  # f32 → ≤ W
         rot = np.stack([A, Y, Z], axis=-1)
         mu = best.mu[si, gi]
         if plane is not None:
@@ -824,7 +896,8 @@ class AntipodalDetector:
         names = ("valid", "mu", "x_top", "tips", "y_centre", "width",
                  "contact_left", "contact_right")
         out = []
-        for y0 in cfg.placements:
+        y0s: list = list(cfg.placements) + ([None] if cfg.centre_placement else [])
+        for y0 in y0s:
             acc: dict[str, np.ndarray] = {}
             for s in range(S):
                 for p in range(P):
@@ -832,8 +905,11 @@ class AntipodalDetector:
                         fr = frames[s, p, r]
                         loc = rel_c[s, p] @ fr[:, :2]
                         ny = nrm_c[s, p] @ fr[:, 1]
+                        y0_c = y0
+                        if y0 is None:
+                            y0_c = centred_placement(loc[:, 0], loc[:, 1], slab[s, p], cfg)
                         res = evaluate_hands(
-                            loc[:, 0], loc[:, 1], ny, slab[s, p], y0, cfg, tip_cap[s, p, r]
+                            loc[:, 0], loc[:, 1], ny, slab[s, p], y0_c, cfg, tip_cap[s, p, r]
                         )
                         for name in names:
                             val = np.asarray(getattr(res, name))
