@@ -41,8 +41,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+    from app.commands import count_bar
     from app.config import get_settings
     from app.context import build_context
     from app.dataset_io import DatasetIOError, export_dataset, make_filters
@@ -54,22 +53,13 @@ def run(args: argparse.Namespace) -> int:
     except DatasetIOError as exc:
         raise CLIError(str(exc)) from None
     ctx = build_context(get_settings())
-    bar = None if args.quiet else tqdm(desc="export", unit="pair", leave=False)
-
-    def progress(done: int, total: int) -> None:
-        if bar is not None:
-            bar.total = total
-            bar.n = done
-            bar.refresh()
-
     try:
-        result = export_dataset(ctx.engine, ctx.blobs, args.format, args.out, filters,
-                                force=args.force, progress=progress)
+        with count_bar("export", args.quiet) as progress:
+            result = export_dataset(ctx.engine, ctx.blobs, args.format, args.out, filters,
+                                    force=args.force, progress=progress)
     except (DatasetIOError, FileNotFoundError, KeyError) as exc:
         raise CLIError(str(exc)) from None
     finally:
-        if bar is not None:
-            bar.close()
         ctx.close()
     print(f"exported {result.n_pairs} pair(s) on {result.n_captures} capture(s) "
           f"as {args.format} to {result.path}")

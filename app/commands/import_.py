@@ -26,28 +26,18 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+    from app.commands import count_bar
     from app.config import get_settings
     from app.context import build_context
     from app.dataset_io import DatasetIOError, import_dataset
 
     ctx = build_context(get_settings())
-    bar = None if args.quiet else tqdm(desc="import", unit="pair", leave=False)
-
-    def progress(done: int, total: int) -> None:
-        if bar is not None:
-            bar.total = total
-            bar.n = done
-            bar.refresh()
-
     try:
-        result = import_dataset(ctx.engine, ctx.blobs, args.path, progress=progress)
+        with count_bar("import", args.quiet) as progress:
+            result = import_dataset(ctx.engine, ctx.blobs, args.path, progress=progress)
     except DatasetIOError as exc:
         raise CLIError(str(exc)) from None
     finally:
-        if bar is not None:
-            bar.close()
         ctx.close()
     print(f"imported {result.path} ({result.format}, {result.pairs_in_file} pair(s) in file): "
           + result.summary())
