@@ -6,14 +6,18 @@
 
 Sections
 --------
-cfm  254 synthetic pairs (80/20 split → 203 train), 2000 epochs. Ours: model.train_cfm.fit_flow
-     (preloaded tensors, near-equal full batches, 1 thread). Reference, measured in the same
-     run: a plain loop (TensorDataset + DataLoader, batch 64, shuffle, default threads).
-     Prints both times, the ratio, and the peak RSS of the training process (a child
-     process, so the figure is the training's own).
+cfm  254 synthetic pairs (80/20 split → 203 train), 2000 epochs, validation every 10 epochs.
+     Ours: model.train_cfm.fit_flow (preloaded tensors, one full batch per epoch), with the
+     fused engine (model.fused_step) on 2 and on 1 thread, and with the autograd engine.
+     Reference, measured in the same run: a plain loop (TensorDataset + DataLoader, batch 64,
+     shuffle, default threads; and on 1 thread), without validation. Prints the times, the
+     ratios and the peak RSS of each training process (a child process, so the figure is
+     the training's own).
 ode  dopri5 (rtol = atol = 1e-5) for 20 grasps in one batch; one preview (one grasp via
-     Predictor.predict with a cached latent): median and p95 over repetitions; Euler-10 and
-     a raw torchdiffeq call on the same network as references.
+     Predictor.predict with a cached latent): median and p95 over repetitions, 1 thread.
+     Reference: torchdiffeq.odeint on the network's plain module forward. Also: the same
+     Predictor path with solver="torchdiffeq", Euler-10, one bound network evaluation, and
+     the number of function evaluations of both dopri5 implementations.
 ae   the default autoencoder on 865 synthetic 96×96 depth images (64² input) to its
      validation plateau (early stopping): epochs, time, masked RMSE (mm), and the RMSE
      with latents shuffled.
@@ -57,13 +61,14 @@ def _tensors(ds, seed=0):
     return rigid, soft, cond, n_tr
 
 
-def _ours(epochs: int, batch_size: int, threads: int, q) -> None:
+def _ours(epochs: int, batch_size: int, threads: int, engine: str, q) -> None:
     from model.train_cfm import CFMConfig, build_flow, fit_flow
     from model.training import Reporter, seeded, torch_threads
 
     ds = _pairs()
     rigid, soft, cond, n = _tensors(ds)
-    cfg = CFMConfig(epochs=epochs, batch_size=batch_size, patience=None, threads=threads, val_every=10)
+    cfg = CFMConfig(epochs=epochs, batch_size=batch_size, patience=None, threads=threads, val_every=10,
+                    engine=engine)
     with torch_threads(threads), seeded(0) as gen:
         flow = build_flow(rigid[:n], soft[:n], cond[:n], cfg)
         fit_flow(flow, rigid[:n], soft[:n], cond[:n], None, dataclasses.replace(cfg, epochs=3), gen,
@@ -120,10 +125,14 @@ def _child(fn, *args) -> dict:
 
 
 def bench_cfm(epochs: int) -> None:
-    print(f"\n== CFM training: 254 pairs (203 train) × {epochs} epochs ==")
+    print(f"\n== CFM training: 254 pairs (203 train) × {epochs} epochs, validation every 10 ==")
     runs = {}
-    for label, (bs, th) in {"ours (batch 256, 1 thread)": (256, 1), "ours (batch 256, 2 threads)": (256, 2)}.items():
-        runs[label] = _child(_ours, epochs, bs, th)
+    for label, args in {
+        "ours, fused, 2 threads": (256, 2, "fused"),
+        "ours, fused, 1 thread": (256, 1, "fused"),
+        "ours, autograd, 2 threads": (256, 2, "autograd"),
+    }.items():
+        runs[label] = _child(_ours, epochs, *args)
     ref = _child(_reference, epochs, None)
     ref1 = _child(_reference, epochs, 1)
     scale = 2000 / epochs
@@ -136,9 +145,9 @@ def bench_cfm(epochs: int) -> None:
         print(f"  {label:<30} wall {r['time_s']:7.2f} s cpu {r['cpu_s']:7.2f} s"
               f"  (→ wall {r['time_s'] * scale:6.1f} s per 2000 ep)  loss {r['train_loss']:.4f}"
               f"  val {r['val_loss']:.4f}  peak RSS {r['maxrss_mb']:.0f} MB"
-              f"  ratio vs reference: wall {ref['time_s'] / r['time_s']:.2f}×, cpu {ref['cpu_s'] / r['cpu_s']:.2f}×"
+              f"  ratio vs reference: wall {ref['time_s'] / r['time_s']:.2f}×"
               f"; vs 1-thread reference: wall {ref1['time_s'] / r['time_s']:.2f}×")
-    print("  (cpu = process CPU seconds; on a shared machine wall time includes waiting for a core)")
+    print("  (cpu = process CPU seconds; with 2 threads the second core's spin-waits count too)")
     print("  budget: ≤ 10 s per 2000 epochs, ratio ≥ 2×, peak memory ≤ 1.5 GB")
 
 
@@ -157,8 +166,9 @@ def bench_ode(reps: int) -> None:
     from torchdiffeq import odeint
 
     from model import Predictor, train_autoencoder, train_cfm
+    from model.dopri5 import solve_dopri5
 
-    print("\n== ODE inference ==")
+    print("\n== ODE inference (1 thread, as the web process runs previews) ==")
     torch.set_num_threads(1)
     ds = _pairs()
     ae, _ = train_autoencoder(ds, {"size": 32, "channels": [8, 16, 32], "epochs": 2, "patience": None})
@@ -167,34 +177,44 @@ def bench_ode(reps: int) -> None:
     lat = p.encode_batch(ds.depth, ds.depth_scale)
     idx = np.arange(20)
     r20, l20 = ds.rigid[idx], lat[ds.capture_index[idx]]
-    nfe = [0]
     flow = p.cfm.flow
     c_hat = flow.cond_stats.forward(torch.from_numpy(l20))
     x0 = flow.pose_stats.forward(torch.from_numpy(r20).float())
+    fast_rhs = flow._rhs(c_hat)
+    nfe = [0]
 
-    def f(t, x):
+    def plain_rhs(t, x):  # the network as a module call, like a plain torchdiffeq user would
         nfe[0] += 1
         return flow.net(x, t, c_hat)
 
+    ts2 = torch.tensor([0.0, 1.0])
+
     def raw():
         with torch.no_grad():
-            odeint(f, x0, torch.tensor([0.0, 1.0]), method="dopri5", rtol=1e-5, atol=1e-5)
+            odeint(plain_rhs, x0, ts2, method="dopri5", rtol=1e-5, atol=1e-5)
 
     nfe[0] = 0
     raw()
-    n_fe = nfe[0]
+    n_td = nfe[0]
+    _, n_ours = solve_dopri5(fast_rhs, x0, [0.0, 1.0])
+    g_ours, _ = p.predict_batch(r20, l20)
+    g_td = flow.integrate(torch.from_numpy(r20).float(), torch.from_numpy(l20), solver="torchdiffeq")[0].numpy()
     rows = {
-        "raw odeint dopri5, 20 grasps": _timeit(raw, reps),
-        "Predictor dopri5, 20 grasps": _timeit(lambda: p.predict_batch(r20, l20), reps),
+        "reference: odeint + module forward, 20 grasps": _timeit(raw, reps),
+        "Predictor dopri5, 20 grasps (21 traj. points)": _timeit(lambda: p.predict_batch(r20, l20), reps),
+        "  same, solver=torchdiffeq": _timeit(
+            lambda: flow.integrate(torch.from_numpy(r20).float(), torch.from_numpy(l20), solver="torchdiffeq"), reps),
         "Predictor euler-10, 20 grasps": _timeit(lambda: p.predict_batch(r20, l20, method="euler", steps=10), reps),
         "preview: 1 grasp dopri5": _timeit(lambda: p.predict(ds.rigid[0], lat[0]), reps),
         "preview: 1 grasp euler-10": _timeit(lambda: p.predict(ds.rigid[0], lat[0], method="euler"), reps),
+        "one network evaluation, 20 grasps (bound RHS)": _timeit(lambda: fast_rhs(0.5, x0), reps),
         "encode one 32² capture (cached per capture)": _timeit(lambda: p.encode(ds.depth[0], 0.001), reps),
     }
-    base = rows["raw odeint dopri5, 20 grasps"][0]
+    base = rows["reference: odeint + module forward, 20 grasps"][0]
     for k, (med, p95) in rows.items():
-        print(f"  {k:<44} median {med:7.2f} ms  p95 {p95:7.2f} ms  ratio vs raw odeint {med / base:5.2f}")
-    print(f"  dopri5 function evaluations (20 grasps): {n_fe}")
+        print(f"  {k:<47} median {med:7.2f} ms  p95 {p95:7.2f} ms  ratio vs reference {base / med:5.2f}×")
+    print(f"  dopri5 function evaluations (20 grasps): ours {n_ours}, torchdiffeq {n_td}; "
+          f"max |pose difference| ours vs torchdiffeq {np.abs(g_ours - g_td).max():.2e}")
     print("  budget: dopri5 20 grasps ≤ 15 ms; preview ≤ 20 ms p95")
 
 

@@ -219,6 +219,27 @@ def validate_pose7(a: ArrayLike, field: str = "pose") -> np.ndarray:
     return out
 
 
+def validate_pose7_rows(a: ArrayLike, field: str = "poses") -> np.ndarray:
+    """Validate an (N, 7) array of poses at once (N ≥ 1); quaternions renormalised.
+
+    Same rules and messages as :func:`validate_pose7`, with the row named
+    (``field[i]``); the all-valid case is one vectorised check.
+    """
+    try:
+        arr = np.asarray(a, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise PoseError(f"not an array of numbers ({exc})", field) from None
+    if arr.ndim != 2 or arr.shape[1] != 7 or arr.shape[0] == 0:
+        raise PoseError(f"expected shape (N, 7) with N ≥ 1, got {arr.shape}", field)
+    norms = np.linalg.norm(arr[:, :4], axis=1)
+    if not (np.all(np.isfinite(arr)) and np.all(np.abs(norms - 1.0) <= UNIT_TOL)):
+        for i, row in enumerate(arr):  # find the first bad row for the message
+            validate_pose7(row, field=f"{field}[{i}]")
+    out = arr.copy()
+    out[:, :4] /= norms[:, None]
+    return out
+
+
 # --------------------------------------------------------------------------- Pose
 
 

@@ -11,7 +11,8 @@ Training target at a uniform t ∈ [0, 1] (σ = 0, the given pair):
   target [(ω − μ_ω)/σ_ω, p̂₁ − p̂₀].
 
 Inference integrates dx/dt = v_θ(x, t, ĉ) from the rigid pose at t = 0 to t = 1 in eval
-mode — torchdiffeq ``dopri5`` (rtol = atol = 1e-5 by default) or fixed-step Euler — and
+mode — ``dopri5`` (rtol = atol = 1e-5 by default; torchdiffeq's algorithm, run by
+:mod:`model.dopri5` or by torchdiffeq itself) or fixed-step Euler — and
 renormalises the quaternion (canonical sign w ≥ 0) at every returned point.
 """
 
@@ -20,6 +21,7 @@ from __future__ import annotations
 import torch
 from torchdiffeq import odeint
 
+from model.dopri5 import solve_dopri5
 from model.normalization import Standardizer
 from model.paths import (
     body_rotvec,
@@ -35,6 +37,7 @@ from model.paths import (
 from model.velocity import VelocityField
 
 METHODS = ("dopri5", "euler")
+SOLVERS = ("builtin", "torchdiffeq")
 
 
 class FlowModel:
@@ -77,33 +80,36 @@ class FlowModel:
             out["u_rot"] = self.omega_stats.forward(omega)
         return out
 
-    def sample_path(self, data: dict[str, torch.Tensor], idx: torch.Tensor, t: torch.Tensor):
-        """(x_t, u) for pairs ``idx`` at times ``t`` (B,)."""
-        x0, x1 = data["x0"][idx], data["x1"][idx]
+    def sample_path(self, data: dict[str, torch.Tensor], idx: torch.Tensor | None, t: torch.Tensor):
+        """(x_t, u) for pairs ``idx`` (None: all, in stored order) at times ``t`` (B,)."""
+        d = data if idx is None else {k: v[idx] for k, v in data.items()}
+        x0, x1 = d["x0"], d["x1"]
         if self.rot_mode == "quat_lerp":
             return lerp_path(x0, x1, t)
         xp, up = lerp_path(x0[:, 4:], x1[:, 4:], t)
-        q0 = data["g0"][idx, :4]
-        qt = quat_mul(q0, quat_exp(t.unsqueeze(1) * data["omega"][idx]))
+        qt = quat_mul(d["g0"][:, :4], quat_exp(t.unsqueeze(1) * d["omega"]))
         xq = (qt - self.pose_stats.mean[:4]) / self.pose_stats.std[:4]
-        return torch.cat([xq, xp], 1), torch.cat([data["u_rot"][idx], up], 1)
+        return torch.cat([xq, xp], 1), torch.cat([d["u_rot"], up], 1)
 
     # ------------------------------------------------------------------ inference
     def _rhs(self, c_hat: torch.Tensor):
-        net = self._fast if self._fast is not None else self.net
-        mq, sq = self.pose_stats.mean[:4], self.pose_stats.std[:4]
+        """dx/dt as ``f(t, x)`` (t a float or a 0-d tensor) for the conditions ``c_hat``."""
+        if self._fast is not None and hasattr(self._fast, "bind"):
+            v = self._fast.bind(c_hat)
+        else:
+            net = self.net
 
-        if self.rot_mode == "quat_lerp":
-
-            def f(t, x):
+            def v(t, x):
                 return net(x, t, c_hat)
 
-            return f
+        if self.rot_mode == "quat_lerp":
+            return v
+        mq, sq = self.pose_stats.mean[:4], self.pose_stats.std[:4]
 
         def f_so3(t, y):
             q = y[:, :4]
             xin = torch.cat([(quat_normalize(q) - mq) / sq, y[:, 4:]], 1)
-            out = net(xin, t, c_hat)
+            out = v(t, xin)
             omega = self.omega_stats.inverse(out[:, :3])
             return torch.cat([quat_derivative(q, omega), out[:, 3:]], 1)
 
@@ -134,16 +140,21 @@ class FlowModel:
         rtol: float = 1e-5,
         atol: float = 1e-5,
         n_points: int = 21,
+        solver: str = "builtin",
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Rigid poses (B, 7) + raw latents (B, D) → (final (B, 7), trajectory (T, B, 7)).
 
         ``method="dopri5"``: adaptive Dormand–Prince, trajectory sampled at ``n_points``
-        evenly spaced t. ``method="euler"``: ``steps`` fixed steps, trajectory = the
-        ``steps + 1`` visited states.
+        evenly spaced t; ``solver="builtin"`` (:mod:`model.dopri5`, the default: torchdiffeq's
+        algorithm with less per-step overhead) or ``"torchdiffeq"`` (``torchdiffeq.odeint``).
+        ``method="euler"``: ``steps`` fixed steps, trajectory = the ``steps + 1`` visited states.
         """
         if method not in METHODS:
             raise ValueError(f"method: unknown ODE method {method!r}; use one of {', '.join(METHODS)}")
-        self.net.eval()
+        if solver not in SOLVERS:
+            raise ValueError(f"solver: unknown dopri5 solver {solver!r}; use one of {', '.join(SOLVERS)}")
+        if self.net.training:  # Module.eval() walks every submodule (≈ 0.3 ms): only on a switch
+            self.net.eval()
         g0 = torch.cat([quat_canonical(rigid[:, :4]), rigid[:, 4:]], 1).float()
         c_hat = self.cond_stats.forward(latents.float())
         f = self._rhs(c_hat)
@@ -155,9 +166,12 @@ class FlowModel:
             dt = 1.0 / n
             ys = [y]
             for k in range(n):
-                y = y + dt * f(torch.tensor(k * dt), y)
+                y = y + dt * f(k * dt, y)
                 ys.append(y)
             traj = torch.stack(ys, 0)
+        elif solver == "builtin":
+            ts = torch.linspace(0.0, 1.0, max(2, int(n_points)))
+            traj, _ = solve_dopri5(f, y, ts.tolist(), rtol=rtol, atol=atol)
         else:
             ts = torch.linspace(0.0, 1.0, max(2, int(n_points)))
             traj = odeint(f, y, ts, method="dopri5", rtol=rtol, atol=atol)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from collector.geometry import PoseError, validate_pose7
+from collector.geometry import validate_pose7, validate_pose7_rows
 from model.checkpoint import CheckpointError
 from model.train_ae import AEBundle, load_autoencoder
 from model.train_cfm import CFMBundle, load_cfm
@@ -104,10 +104,7 @@ class Predictor:
         ``method``: ``"dopri5"`` (adaptive; trajectory at ``n_points`` evenly spaced t) or
         ``"euler"`` (``steps`` fixed steps; T = steps + 1).
         """
-        r = np.asarray(rigid_poses, dtype=float)
-        if r.ndim != 2 or r.shape[1] != 7 or r.shape[0] == 0:
-            raise PoseError(f"expected shape (B, 7) with B ≥ 1, got {r.shape}", "rigid_poses")
-        rows = np.stack([validate_pose7(row, field=f"rigid_poses[{i}]") for i, row in enumerate(r)])
+        rows = validate_pose7_rows(rigid_poses, field="rigid_poses")
         z = self._latents(latents, rows.shape[0])
         final, traj = self.cfm.flow.integrate(
             torch.from_numpy(rows).float(), z, method=method, steps=steps, rtol=rtol, atol=atol, n_points=n_points

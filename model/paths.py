@@ -131,10 +131,11 @@ def prepare_pairs(rigid: torch.Tensor, soft: torch.Tensor) -> tuple[torch.Tensor
 
 
 def lerp_path(x0: torch.Tensor, x1: torch.Tensor, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Straight path in standardised coordinates: x_t = (1 − t)x₀ + t x₁, u = x₁ − x₀.
+    """Straight path in standardised coordinates: x_t = (1 − t)x₀ + t x₁ = x₀ + t u, u = x₁ − x₀.
 
     ``t`` has shape (N,) or (N, 1). Returns (x_t, u), both (N, 7).
     """
     if t.dim() == 1:
         t = t.unsqueeze(1)
-    return (1.0 - t) * x0 + t * x1, x1 - x0
+    u = x1 - x0
+    return torch.addcmul(x0, t, u), u

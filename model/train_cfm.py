@@ -48,6 +48,7 @@ from model.training import (
     Reporter,
     TrainingDataError,
     balanced_batches,
+    heap_retained,
     make_adam,
     seeded,
     torch_threads,
@@ -72,7 +73,11 @@ class CFMConfig:
     split_seed/seed split and training seeds (training is deterministic for a seed)
     patience        early-stopping patience in epochs on the validation loss (None = off);
                     the validation loss is computed every ``val_every`` epochs at fixed t
-    threads         torch threads while training (1 is fastest on a shared 2-core CPU)
+    threads         torch threads while training (None: the caller's setting; the worker
+                    uses cores − 1 so the web process keeps a core; 2 on an idle 2-core
+                    machine is ≈ 1.45× faster than 1)
+    engine          "fused" (one TorchScript call per step, see model.fused_step) or
+                    "autograd" (loss.backward + torch.optim.Adam); same loss and update
     train_delta     also train the direct-Δ baseline (``delta_epochs``, default ``epochs``)
     eval_method     ODE solver for the held-out metrics ("dopri5" | "euler", ``eval_steps``)
     shuffle_seed    seed of the derangement used by the shuffled-condition baseline
@@ -94,7 +99,8 @@ class CFMConfig:
     seed: int = 0
     patience: int | None = 400
     val_every: int = 10
-    threads: int | None = 1
+    threads: int | None = None
+    engine: str = "fused"
     train_delta: bool = True
     delta_epochs: int | None = None
     eval_method: str = "dopri5"
@@ -128,6 +134,8 @@ class CFMConfig:
             raise ValueError(f"lr_schedule: must be 'cosine' or 'constant', got {c.lr_schedule!r}")
         if c.epochs < 1:
             raise ValueError(f"epochs: must be ≥ 1, got {c.epochs}")
+        if c.engine not in ("fused", "autograd"):
+            raise ValueError(f"engine: must be 'fused' or 'autograd', got {c.engine!r}")
         return c
 
     def to_dict(self) -> dict:
@@ -198,6 +206,22 @@ def _val_batch(n: int) -> torch.Tensor:
     return ((torch.arange(VAL_T, dtype=torch.float32) + 0.5) / VAL_T).repeat(n)
 
 
+def distinct_rows(c: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(c_u, index) with ``c_u[index] == c``: the distinct conditions (one per capture)."""
+    c_u, index = torch.unique(c, dim=0, return_inverse=True)
+    return c_u, index
+
+
+def cosine_lr(lr: float, epoch: int, epochs: int, floor: float = 0.05) -> float:
+    """Learning rate of 0-based ``epoch``: η_min + (η − η_min)(1 + cos(π e / E)) / 2, η_min = floor·η.
+
+    The closed form of ``torch.optim.lr_scheduler.CosineAnnealingLR(T_max=E, eta_min=η_min)``
+    stepped once per epoch.
+    """
+    eta_min = lr * floor
+    return eta_min + (lr - eta_min) * (1.0 + math.cos(math.pi * epoch / max(1, epochs))) / 2.0
+
+
 def fit_network(
     net: VelocityField,
     sample,
@@ -208,17 +232,47 @@ def fit_network(
     reporter: Reporter,
     epochs: int,
 ) -> dict:
-    """Adam on ``sample(idx, t) -> (inputs..., target)``; returns the training record.
+    """Adam on ``sample(idx, t) -> (x, t, c, target)``; returns the training record.
 
-    ``sample(idx, t)`` returns ``(x, t, c, target)`` for the training pairs ``idx``;
-    ``val_sample()`` the same for the validation set (fixed t), or None.
+    ``sample(idx, t)`` returns the inputs and target for the training pairs ``idx`` (None:
+    all pairs in their stored order) at times ``t``; ``val_sample()`` the same for the
+    validation set (fixed t), or None. ``c`` is a (B, D) tensor or a pair ``(c_u, index)``
+    of distinct conditions and each sample's row in ``c_u`` (see :mod:`model.fused_step`).
+
+    Engine (``cfg.engine``): ``"fused"`` (default) runs each step as one
+    :class:`~model.fused_step.FusedTrainer` call (forward, hand-written backward and Adam,
+    no autograd); ``"autograd"`` runs ``loss.backward()`` + ``torch.optim.Adam``. Both
+    minimise the same loss with the same update rule and agree to float round-off.
+    With one batch per epoch (``batch_size`` ≥ the training pairs) the pairs are not
+    permuted: the loss and BatchNorm are invariant to the order within a batch.
     """
-    opt = make_adam(net.parameters(), cfg.lr, cfg.weight_decay)
-    sched = (
-        torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, epochs), eta_min=cfg.lr * 0.05)
-        if cfg.lr_schedule == "cosine"
-        else None
-    )
+    with heap_retained():
+        return _fit_network(net, sample, n_train, val_sample, cfg, gen, reporter, epochs)
+
+
+def _fit_network(net, sample, n_train, val_sample, cfg: CFMConfig, gen, reporter: Reporter, epochs: int) -> dict:
+    from model.fused_step import FusedTrainer
+
+    use_fused = cfg.engine == "fused" and FusedTrainer.supports(net)
+    if use_fused:
+        trainer = FusedTrainer(net, cfg.weight_decay)
+    else:
+        opt = make_adam(net.parameters(), cfg.lr, cfg.weight_decay)
+
+    def split(c):
+        return c if isinstance(c, tuple) else (c, None)
+
+    def per_sample(c):
+        cu, ci = split(c)
+        return cu if ci is None else cu.index_select(0, ci)
+
+    def mse(x, tt, c, u) -> float:  # eval mode
+        if use_fused:
+            out = trainer.forward_eval(net.state_inputs(x, tt), *split(c))
+        else:
+            out = net(x, tt, per_sample(c))
+        return torch.mean((out - u) ** 2).item()
+
     checks = None if cfg.patience is None else max(1, math.ceil(cfg.patience / max(1, cfg.val_every)))
     stopper = EarlyStopper(checks, 0.0)  # patience counted in validation checks
     val_data = val_sample() if val_sample is not None else None
@@ -226,38 +280,49 @@ def fit_network(
     history = []
     val_loss = None
     epoch = 0
-    for epoch in range(1, epochs + 1):
-        net.train()
-        tot = 0.0
-        batches = balanced_batches(n_train, cfg.batch_size, gen)
-        for idx in batches:
-            t = torch.rand(idx.shape[0], generator=gen)
-            x, tt, c, u = sample(idx, t)
-            loss = torch.mean((net(x, tt, c) - u) ** 2)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            tot += loss.item() * idx.shape[0]
-        train_loss = tot / n_train
-        if sched is not None:
-            sched.step()
-        stop = False
-        if epoch % max(1, cfg.val_every) == 0 or epoch == epochs:
-            if val_data is not None:
-                net.eval()
-                with torch.no_grad():
-                    x, tt, c, u = val_data
-                    val_loss = torch.mean((net(x, tt, c) - u) ** 2).item()
-                metric = val_loss
-            else:
-                metric = train_loss
-            improved, stop = stopper.step(epoch, metric)
-            if improved:
-                best = {k: v.clone() for k, v in net.state_dict().items()}
-            history.append({"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss})
-        reporter.epoch(epoch, train_loss, val_loss)
-        if stop:
-            break
+    one_batch = math.ceil(n_train / max(2, int(cfg.batch_size))) <= 1
+    try:
+        for epoch in range(1, epochs + 1):
+            lr = cosine_lr(cfg.lr, epoch - 1, epochs) if cfg.lr_schedule == "cosine" else cfg.lr
+            if not net.training:  # Module.train() walks every submodule: ≈ 0.3 ms, so only on a switch
+                net.train()
+            tot = 0.0
+            batches = [None] if one_batch else balanced_batches(n_train, cfg.batch_size, gen)
+            for idx in batches:
+                nb = n_train if idx is None else int(idx.shape[0])
+                t = torch.rand(nb, generator=gen)
+                x, tt, c, u = sample(idx, t)
+                if use_fused:
+                    loss_v = trainer.step(net.state_inputs(x, tt), *split(c), u, lr)
+                else:
+                    for group in opt.param_groups:
+                        group["lr"] = lr
+                    loss = torch.mean((net(x, tt, per_sample(c)) - u) ** 2)
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    opt.step()
+                    loss_v = loss.item()
+                tot += loss_v * nb
+            train_loss = tot / n_train
+            stop = False
+            if epoch % max(1, cfg.val_every) == 0 or epoch == epochs:
+                if val_data is not None:
+                    net.eval()
+                    with torch.no_grad():
+                        val_loss = mse(*val_data)
+                    metric = val_loss
+                else:
+                    metric = train_loss
+                improved, stop = stopper.step(epoch, metric)
+                if improved:
+                    best = {k: v.clone() for k, v in net.state_dict().items()}
+                history.append({"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss})
+            reporter.epoch(epoch, train_loss, val_loss)
+            if stop:
+                break
+    finally:
+        if use_fused:
+            trainer.release()
     if best is not None:
         net.load_state_dict(best)
     net.eval()
@@ -303,13 +368,14 @@ def fit_flow(
     """Train ``flow.net`` on preloaded tensors (raw poses, raw latents)."""
     data = flow.training_tensors(rigid, soft)
     c_hat = flow.cond_stats.forward(cond)
+    c_u, c_i = distinct_rows(c_hat)
 
     def sample(idx, t):
         x, u = flow.sample_path(data, idx, t)
-        c = c_hat[idx]
         if cfg.cond_noise > 0:  # Gaussian noise on the standardised condition (regulariser)
-            c = c + cfg.cond_noise * torch.randn(c.shape, generator=gen)
-        return x, t, c, u
+            c = c_hat if idx is None else c_hat[idx]
+            return x, t, c + cfg.cond_noise * torch.randn(c.shape, generator=gen), u
+        return x, t, (c_u, c_i if idx is None else c_i[idx]), u
 
     val_sample = None
     if val is not None and val[0].shape[0] > 0:
@@ -320,7 +386,8 @@ def fit_flow(
             idx = torch.arange(nv).repeat_interleave(VAL_T)
             t = _val_batch(nv)
             x, u = flow.sample_path(vd, idx, t)
-            return x, t, flow.cond_stats.forward(val[2])[idx], u
+            v_u, v_i = distinct_rows(flow.cond_stats.forward(val[2]))
+            return x, t, (v_u, v_i[idx]), u
 
     return fit_network(flow.net, sample, rigid.shape[0], val_sample, cfg, gen, reporter, cfg.epochs)
 
@@ -342,11 +409,19 @@ def fit_delta(
     x0, x1 = flow.pose_stats.forward(g0), flow.pose_stats.forward(g1)
     c_hat = flow.cond_stats.forward(cond)
 
+    d01 = x1 - x0
+
+    c_u, c_i = distinct_rows(c_hat)
+
     def sample(idx, t):
-        c = c_hat[idx]
         if cfg.cond_noise > 0:
+            c = c_hat if idx is None else c_hat[idx]
             c = c + cfg.cond_noise * torch.randn(c.shape, generator=gen)
-        return x0[idx], None, c, (x1 - x0)[idx]
+        else:
+            c = (c_u, c_i if idx is None else c_i[idx])
+        if idx is None:
+            return x0, None, c, d01
+        return x0[idx], None, c, d01[idx]
 
     val_sample = None
     if val is not None and val[0].shape[0] > 0:
@@ -354,7 +429,7 @@ def fit_delta(
         def val_sample():
             v0, v1 = prepare_pairs(val[0], val[1])
             a, b = flow.pose_stats.forward(v0), flow.pose_stats.forward(v1)
-            return a, None, flow.cond_stats.forward(val[2]), b - a
+            return a, None, distinct_rows(flow.cond_stats.forward(val[2])), b - a
 
     epochs = cfg.delta_epochs or cfg.epochs
     fit_network(net, sample, rigid.shape[0], val_sample, cfg, gen, reporter, epochs)

@@ -80,6 +80,48 @@ def torch_threads(n: int | None) -> Iterator[None]:
         torch.set_num_threads(old)
 
 
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc mallopt parameters
+_GLIBC_DEFAULT_THRESHOLD = 128 * 1024
+
+
+def _libc():
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.mallopt  # noqa: B018 - glibc only
+        libc.malloc_trim  # noqa: B018
+        return libc
+    except (OSError, AttributeError):
+        return None
+
+
+@contextlib.contextmanager
+def heap_retained(mmap_threshold: int = 32 * 1024 * 1024, trim_threshold: int = 512 * 1024 * 1024) -> Iterator[None]:
+    """Keep freed blocks in the process heap while training (glibc only; no-op elsewhere).
+
+    A training step allocates and frees the same few hundred kB activations every step.
+    glibc serves blocks ≥ its mmap threshold (128 kB at start) with fresh ``mmap`` pages and
+    trims the heap top above 128 kB, so each step page-faults the memory back in: ≈ 200
+    minor faults per CFM step, ≈ 7 % of a 2-thread step here. Inside this context
+    ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD`` are raised (process-wide); on exit both go
+    back to glibc's initial 128 kB and ``malloc_trim(0)`` hands the free memory back.
+    """
+    libc = _libc()
+    if libc is None:
+        yield
+        return
+    libc.mallopt(_M_MMAP_THRESHOLD, int(mmap_threshold))
+    libc.mallopt(_M_TRIM_THRESHOLD, int(trim_threshold))
+    try:
+        yield
+    finally:
+        libc.mallopt(_M_MMAP_THRESHOLD, _GLIBC_DEFAULT_THRESHOLD)
+        libc.mallopt(_M_TRIM_THRESHOLD, _GLIBC_DEFAULT_THRESHOLD)
+        libc.malloc_trim(0)
+
+
 @contextlib.contextmanager
 def seeded(seed: int) -> Iterator[torch.Generator]:
     """Fork the global torch RNG, seed it, yield a seeded generator for sampling."""

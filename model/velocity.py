@@ -12,7 +12,6 @@ a batch); training guards against batches of one and inference always runs in ev
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import torch
@@ -73,20 +72,63 @@ class VelocityField(nn.Module):
         self.body = nn.Sequential(*layers)
         self.head = nn.Linear(d, a.out_dim)
 
+    def state_inputs(self, x: torch.Tensor, t: torch.Tensor | float | None) -> torch.Tensor:
+        """The non-condition input columns: ``[x, t]`` (B, state + 1), or ``x`` without time."""
+        if not self.arch.time_input:
+            return x
+        if not torch.is_tensor(t):
+            t = torch.tensor(float(t))
+        t = t.to(x.dtype)
+        if t.dim() == 0:
+            t = t.expand(x.shape[0])
+        return torch.cat((x, t.reshape(-1, 1)), dim=1)
+
+    def inputs(self, x: torch.Tensor, t: torch.Tensor | float | None, c: torch.Tensor) -> torch.Tensor:
+        """The first layer's input ``[x, t, c]`` (B, state + 1 + cond), or ``[x, c]`` without time."""
+        if not self.arch.time_input:
+            return torch.cat((x, c), dim=1)
+        return torch.cat((self.state_inputs(x, t), c), dim=1)
+
     def forward(self, x: torch.Tensor, t: torch.Tensor | float | None, c: torch.Tensor) -> torch.Tensor:
         if self.training and self.arch.norm == "batch" and x.shape[0] < 2:
             raise ValueError("BatchNorm in training mode needs a batch of ≥ 2 samples (got 1)")
-        parts: Sequence[torch.Tensor]
-        if self.arch.time_input:
-            if not torch.is_tensor(t):
-                t = torch.tensor(float(t))
-            t = t.to(x.dtype)
-            if t.dim() == 0:
-                t = t.expand(x.shape[0])
-            parts = (x, t.reshape(-1, 1), c)
-        else:
-            parts = (x, c)
-        return self.head(self.body(torch.cat(parts, dim=1)))
+        return self.head(self.body(self.inputs(x, t, c)))
+
+
+def _bound_mlp(
+    t: float,
+    x: torch.Tensor,
+    zc: torch.Tensor,
+    w_x: torch.Tensor,
+    w_t: torch.Tensor,
+    has_t: bool,
+    weights: list[torch.Tensor],
+    biases: list[torch.Tensor],
+    relu: list[bool],
+    head_w: torch.Tensor,
+    head_b: torch.Tensor,
+) -> torch.Tensor:
+    z = zc.add(w_t, alpha=t) if has_t else zc
+    h = torch.addmm(z, x, w_x.t())
+    h = torch.relu(h) if relu[0] else torch.nn.functional.silu(h)
+    for i in range(len(weights)):
+        h = torch.addmm(biases[i], h, weights[i].t())
+        h = torch.relu(h) if relu[i + 1] else torch.nn.functional.silu(h)
+    return torch.addmm(head_b, h, head_w.t())
+
+
+def _script(fn):
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            return torch.jit.script(fn)
+    except Exception:  # pragma: no cover - only if a future torch drops TorchScript
+        return fn
+
+
+_bound_mlp_compiled = _script(_bound_mlp)
 
 
 class _FusedField(nn.Module):
@@ -105,6 +147,37 @@ class _FusedField(nn.Module):
                 t = t.expand(x.shape[0])
             return self.head(self.body(torch.cat((x, t.reshape(-1, 1), c), dim=1)))
         return self.head(self.body(torch.cat((x, c), dim=1)))
+
+    @torch.no_grad()
+    def bind(self, c: torch.Tensor):
+        """``f(t, x)`` for a fixed condition ``c`` (B, D) — the ODE right-hand side.
+
+        The condition's share of the first layer, ``c W_cᵀ + b₀``, is computed once here, so
+        each evaluation runs ``z₀ = x W_xᵀ + t w_t + (c W_cᵀ + b₀)`` and the rest of the MLP
+        (one TorchScript call). Bodies with other layers (LayerNorm) fall back to ``forward``.
+        """
+        mods = list(self.body)
+        lins, acts = mods[0::2], mods[1::2]
+        plain = len(mods) % 2 == 0 and all(isinstance(m, nn.Linear) for m in lins) and all(
+            isinstance(a, nn.SiLU | nn.ReLU) for a in acts
+        )
+        if not plain:
+            return lambda t, x: self(x, t, c)
+        w0, k = lins[0].weight, (c.shape[1])
+        n_state = w0.shape[1] - k
+        has_t = self.time_input
+        w_x = w0[:, : n_state - 1] if has_t else w0[:, :n_state]
+        w_t = w0[:, n_state - 1].contiguous() if has_t else w0[:, 0].contiguous()
+        zc = torch.addmm(lins[0].bias, c, w0[:, n_state:].t())
+        weights = [m.weight for m in lins[1:]]
+        biases = [m.bias for m in lins[1:]]
+        relu = [isinstance(a, nn.ReLU) for a in acts]
+        hw, hb = self.head.weight, self.head.bias
+
+        def f(t, x: torch.Tensor) -> torch.Tensor:
+            return _bound_mlp_compiled(float(t), x, zc, w_x, w_t, has_t, weights, biases, relu, hw, hb)
+
+        return f
 
 
 @torch.no_grad()

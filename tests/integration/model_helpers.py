@@ -19,7 +19,9 @@ CFM_CFG = {"epochs": 200, "holdout_objects": 0, "patience": None, "batch_size": 
 def learned():
     """(dataset, ae_bytes, ae_metrics, cfm_bytes, cfm_metrics), trained once per session."""
     torch.set_num_threads(1)
-    ds = synthetic.make_pairs(objects_per_category=2, captures_per_object=8, pairs_per_capture=4,
+    # 8 pairs per capture: with 4, no method (CFM, Δ regressor) learned the box tilt rule on
+    # held-out pairs for 3 of 4 seeds; with 8 the CFM removes about half of it for every seed.
+    ds = synthetic.make_pairs(objects_per_category=2, captures_per_object=8, pairs_per_capture=8,
                               image_size=32, seed=0)
     ae, ae_m = train_autoencoder(ds, AE_CFG)
     cfm, cfm_m = train_cfm(ds, ae, CFM_CFG)

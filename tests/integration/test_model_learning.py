@@ -23,11 +23,11 @@ def test_cfm_beats_identity_and_mean_offset_on_held_out_pairs():
     assert cfm["trans_mm_mean"] < 0.75 * mean["trans_mm_mean"]
     assert cfm["within_1cm_10deg"] > ident["within_1cm_10deg"] + 0.1
     assert cfm["within_1cm_10deg"] > mean["within_1cm_10deg"] + 0.1
-    # boxes: some of the tilt is removed (identity keeps all of it). Rotation is the weakest
-    # part with ~40 training captures; the margin here is small on purpose.
+    # boxes: the tilt is largely removed (identity keeps all of it); seeds 0–3 gave
+    # 0.46–0.60 of the identity's rotation error
     box_cfm = cfm["per_category"]["rectangular"]["rot_deg_mean"]
     box_id = ident["per_category"]["rectangular"]["rot_deg_mean"]
-    assert box_cfm < box_id
+    assert box_cfm < 0.75 * box_id, (box_cfm, box_id)
     # cylinders get deeper: identity is 30 mm off, the CFM much less
     assert cfm["per_category"]["cylindrical"]["trans_mm_mean"] < 0.6 * ident["per_category"]["cylindrical"]["trans_mm_mean"]
 
