@@ -10,5 +10,10 @@ demo: setup
 test:
 	bash scripts/test.sh
 
+bench:
+	bash scripts/setup.sh --test
+	for b in train capture propose sim api operator retrain dataset_io; do \
+	  echo "== benchmarks/$$b.py"; .venv/bin/python benchmarks/$$b.py || exit 1; done
+
 lint: setup
 	.venv/bin/ruff check .

@@ -237,7 +237,8 @@ class FusedTrainer:
 
     def __init__(self, net: nn.Module, weight_decay: float = 0.0) -> None:
         if not self.supports(net):
-            raise ValueError("FusedTrainer: expected a float32 CPU VelocityField (Linear → Norm → act layers)")
+            raise ValueError("FusedTrainer: expected a float32 (or float64) CPU VelocityField "
+                             "(Linear → Norm → act layers)")
         arch = net.arch
         mods = list(net.body)
         self.net = net
@@ -302,14 +303,17 @@ class FusedTrainer:
 
     @staticmethod
     def supports(net: nn.Module) -> bool:
-        """True for a VelocityField with the Linear → Norm → act layout and float32 CPU weights."""
+        """True for a VelocityField with the Linear → Norm → act layout and CPU weights of one
+        float dtype (float32 in training; float64 lets tests compare with autograd to 1e-12)."""
         arch = getattr(net, "arch", None)
         body = getattr(net, "body", None)
         if arch is None or body is None or not isinstance(getattr(net, "head", None), nn.Linear):
             return False
         if arch.norm not in NORMS or len(body) != 3 * len(arch.hidden) or arch.cond_dim < 1:
             return False
-        return all(p.dtype == torch.float32 and p.device.type == "cpu" for p in net.parameters())
+        dtypes = {p.dtype for p in net.parameters()}
+        return len(dtypes) == 1 and dtypes <= {torch.float32, torch.float64} and all(
+            p.device.type == "cpu" for p in net.parameters())
 
     @property
     def n_steps(self) -> int:
@@ -318,6 +322,8 @@ class FusedTrainer:
     def _check(self, xs: torch.Tensor, cu: torch.Tensor, ci: torch.Tensor | None) -> None:
         if xs.shape[1] != self.n_state:
             raise ValueError(f"xs: expected {self.n_state} state/time columns, got {xs.shape[1]}")
+        if xs.dtype != self.flat.dtype or cu.dtype != self.flat.dtype:
+            raise ValueError(f"xs / cu: expected {self.flat.dtype} like the weights, got {xs.dtype} / {cu.dtype}")
         if ci is None and cu.shape[0] != xs.shape[0]:
             raise ValueError(f"cu: {cu.shape[0]} rows for {xs.shape[0]} samples and no index")
 

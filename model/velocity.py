@@ -199,7 +199,7 @@ def fuse_for_inference(net: VelocityField) -> nn.Module:
         if isinstance(m, nn.Linear) and i + 1 < len(mods) and isinstance(mods[i + 1], nn.BatchNorm1d):
             bn = mods[i + 1]
             s = bn.weight / torch.sqrt(bn.running_var + bn.eps)
-            lin = nn.Linear(m.in_features, m.out_features)
+            lin = nn.Linear(m.in_features, m.out_features, dtype=m.weight.dtype)
             lin.weight.copy_(m.weight * s[:, None])
             lin.bias.copy_(s * (m.bias - bn.running_mean) + bn.bias)
             out.append(lin)

@@ -9,6 +9,8 @@ rot_mode      quat_lerp  ``quat_lerp`` (the paper) or ``so3_geodesic``
 retrain_ae    false      force a new autoencoder even if the captures barely changed
 seed          0          split and initialisation seed
 batch_size    64         CFM batch size (2–4096)
+patience      400        CFM early-stopping patience in epochs on the validation loss;
+                         0 = off (run all ``epochs``)
 ============  =========  ======================================================
 
 A retrain needs at least :data:`MIN_RETRAIN_PAIRS` live pairs on at least
@@ -48,6 +50,7 @@ class RetrainConfig(BaseModel):
     retrain_ae: bool = False
     seed: int = Field(0, ge=0, le=2**31 - 1)
     batch_size: int = Field(64, ge=2, le=4096)
+    patience: int = Field(400, ge=0, le=100_000)
 
 
 def validate_config(kind: str, config: dict[str, Any] | None) -> dict[str, Any]:

@@ -197,7 +197,7 @@ def run_retrain(run: JobRun) -> dict[str, Any]:
         ae_bytes = ctx.blobs.get(ae_mv.artifact_blob)
         run.check_cancel()
         cfm_cfg = {"rot_mode": cfg.rot_mode, "epochs": cfg.epochs, "batch_size": cfg.batch_size,
-                   "seed": cfg.seed, "split_seed": cfg.seed}
+                   "seed": cfg.seed, "split_seed": cfg.seed, "patience": cfg.patience or None}
         cfm_bytes, metrics = model.train_cfm(ds, ae_bytes, cfm_cfg, progress=_progress_cb(run),
                                              should_cancel=run.should_cancel)
     except model.TrainingCancelled as exc:
@@ -250,6 +250,7 @@ def run_retrain(run: JobRun) -> dict[str, Any]:
         mv = ModelVersion(
             kind="cfm", artifact_blob=sha,
             config={"rot_mode": cfg.rot_mode, "epochs": cfg.epochs, "batch_size": cfg.batch_size,
+                    "patience": cfg.patience,
                     "seed": cfg.seed, "train_objects": train_objects, "unseen_objects": unseen,
                     "max_pair_id": snap.max_pair_id, "job": run.config},
             metrics=_jsonable(stored), dataset_fingerprint=fingerprint[:64],

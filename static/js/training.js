@@ -13,6 +13,7 @@ export function initTraining({ flash, isAdmin, refresh }) {
     const config = {
       epochs: Number(document.getElementById("opt-epochs").value),
       ae_epochs: Number(document.getElementById("opt-ae-epochs").value),
+      patience: Number(document.getElementById("opt-patience").value),
       rot_mode: document.getElementById("opt-rot-mode").value,
       retrain_ae: document.getElementById("opt-retrain-ae").checked,
     };

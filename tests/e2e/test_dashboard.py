@@ -4,6 +4,7 @@ listed and active, and the charts render (screenshots in test-artifacts/)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import threading
 
@@ -93,7 +94,11 @@ def test_dashboard_retrain_flow(served, artifacts_dir):
         page.wait_for_selector("#export-status:has-text('saved')")
 
         page.click("#tabs button[data-tab=training]")
-        page.fill("#opt-epochs", "400")
+        # long enough to watch on any CPU: without early stopping the CFM stage runs all
+        # 6000 epochs (seconds with the fused step), so several progress writes (≥ 0.5 s
+        # apart) reach the page while it is in that stage
+        page.fill("#opt-epochs", "6000")
+        page.fill("#opt-patience", "0")
         page.fill("#opt-ae-epochs", "2")
         page.click("#retrain")
         page.wait_for_selector("#flash:has-text('queued')")
@@ -138,7 +143,14 @@ def test_dashboard_retrain_flow(served, artifacts_dir):
         assert not errors, errors
     from sqlalchemy import func, select
 
-    from db.models import TrainingJob
+    from db.models import ModelVersion, TrainingJob
 
     with ctx.engine.connect() as conn:
         assert conn.execute(select(func.count()).select_from(TrainingJob.__table__)).scalar() == 1
+        config = conn.execute(select(TrainingJob.__table__.c.config)).scalar_one()
+        mv = ModelVersion.__table__
+        metrics = conn.execute(select(mv.c.metrics).where(mv.c.kind == "cfm")).scalar_one()
+    # the form's options reached the job, and early stopping was off: all epochs ran
+    config, metrics = (json.loads(v) if isinstance(v, str) else v for v in (config, metrics))
+    assert config["epochs"] == 6000 and config["patience"] == 0 and config["ae_epochs"] == 2
+    assert metrics["epochs_run"] == 6000

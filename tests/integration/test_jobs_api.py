@@ -39,6 +39,8 @@ def test_retrain_needs_admin_and_enough_pairs(tmp_path):
         r = client.post("/api/v1/jobs", json={"config": {"rot_mode": "euler"}},
                         headers=auth(admin))
         assert r.status_code == 422 and "config.rot_mode" in r.json()["detail"]
+        r = client.post("/api/v1/jobs", json={"config": {"patience": -1}}, headers=auth(admin))
+        assert r.status_code == 422 and "config.patience" in r.json()["detail"]
         assert count_rows(ctx, TrainingJob) == 0  # nothing written
 
 

@@ -34,7 +34,8 @@ def test_sigkill_mid_training_marks_the_job_failed(tmp_path):
     ctx = make_context(tmp_path)
     seeded = seed_dataset(ctx, n_captures=6, pairs_per_capture=3)
     (active,) = register_tiny_models(ctx, n=1)
-    job = enqueue_job(ctx, "retrain", {"epochs": 100_000}, seeded["operators"]["alice"])
+    # patience 0: no early stopping, so the CFM stage is still running when it is killed
+    job = enqueue_job(ctx, "retrain", {"epochs": 100_000, "patience": 0}, seeded["operators"]["alice"])
     env = worker_env(tmp_path / "data")
     proc = subprocess.Popen(worker_cmd(), env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)

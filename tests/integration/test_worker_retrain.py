@@ -83,7 +83,8 @@ def test_cancel_stops_a_real_retrain_within_one_epoch(tmp_path):
 
     ctx = make_context(tmp_path)
     seeded = seed_dataset(ctx, n_captures=6, pairs_per_capture=3)
-    job = enqueue_job(ctx, "retrain", {"epochs": 100_000, "ae_epochs": 1},
+    # patience 0: no early stopping, so the CFM stage lasts until the cancel on any CPU
+    job = enqueue_job(ctx, "retrain", {"epochs": 100_000, "ae_epochs": 1, "patience": 0},
                       seeded["operators"]["alice"])
     worker = Worker(ctx, poll_s=0.05, kinds=["retrain"])
     t = threading.Thread(target=worker.run, kwargs={"once": True})

@@ -23,16 +23,16 @@ def _counted(f):
     return g, calls
 
 
-def _random_field(seed: int) -> tuple[torch.nn.Module, torch.Tensor]:
+def _random_field(seed: int, dtype: torch.dtype = torch.float32) -> tuple[torch.nn.Module, torch.Tensor]:
     torch.manual_seed(seed)
-    net = VelocityField()
+    net = VelocityField().to(dtype)
     with torch.no_grad():
         for m in net.modules():
             if isinstance(m, torch.nn.BatchNorm1d):
                 m.running_mean.normal_()
                 m.running_var.uniform_(0.5, 2.0)
                 m.weight.uniform_(0.5, 1.5)
-    return fuse_for_inference(net.eval()), torch.randn(20, 128)
+    return fuse_for_inference(net.eval()), torch.randn(20, 128, dtype=dtype)
 
 
 def test_linear_system_matches_the_exact_solution():
@@ -48,17 +48,25 @@ def test_linear_system_matches_the_exact_solution():
 @pytest.mark.parametrize("batch", [1, 20])
 @pytest.mark.parametrize("n_points", [2, 21])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_same_steps_and_outputs_as_torchdiffeq_on_the_velocity_network(batch, n_points, seed):
-    field, c = _random_field(seed)
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32], ids=["f64", "f32"])
+def test_same_steps_and_outputs_as_torchdiffeq_on_the_velocity_network(batch, n_points, seed, dtype):
+    field, c = _random_field(seed, dtype)
     f = field.bind(c[:batch])
-    x0 = torch.randn(batch, 7, generator=torch.Generator().manual_seed(seed))
+    x0 = torch.randn(batch, 7, generator=torch.Generator().manual_seed(seed), dtype=dtype)
     ts = torch.linspace(0.0, 1.0, n_points)
     g, calls = _counted(f)
     with torch.no_grad():
         ref = odeint(g, x0, ts, method="dopri5", rtol=1e-5, atol=1e-5)
     ours, nfe = solve_dopri5(f, x0, ts.tolist(), rtol=1e-5, atol=1e-5)
     assert nfe == calls[0]
-    torch.testing.assert_close(ours, ref, rtol=1e-5, atol=2e-6)
+    if dtype == torch.float64:
+        # the same algorithm: equal to round-off
+        torch.testing.assert_close(ours, ref, rtol=1e-10, atol=1e-12)
+    else:
+        # float32: the stages are combined in another order (one addmv vs torchdiffeq's
+        # stage tensor), and over ~10 steps the round-off grows to a few 1e-6 on some CPUs
+        # (AVX-512 MKL); still well inside the solver's own tolerance (atol = 1e-5)
+        torch.testing.assert_close(ours, ref, rtol=1e-4, atol=1e-5)
 
 
 def test_rejected_steps_are_retried_like_torchdiffeq():

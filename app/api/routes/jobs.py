@@ -36,7 +36,7 @@ class JobCreate(BaseModel):
     kind: Literal["retrain", "collect"] = "retrain"
     config: dict[str, Any] = Field(default_factory=dict,
                                    description="retrain: epochs, ae_epochs, rot_mode, "
-                                   "retrain_ae, seed, batch_size")
+                                   "retrain_ae, seed, batch_size, patience")
 
 
 class JobPublic(BaseModel):
