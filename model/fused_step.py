@@ -47,10 +47,10 @@ the pinned torch 2.13; if scripting ever fails, the same Python functions run ea
 
 from __future__ import annotations
 
-import warnings
-
 import torch
 from torch import nn
+
+from model.torchscript import script_or_eager
 
 NORMS = {"batch": 0, "layer": 1, "none": 2}  # the ints the scripted functions switch on
 
@@ -210,17 +210,8 @@ def _forward_eval(
     return torch.addmm(head_b, h, head_w.t())
 
 
-def _compile(fn):
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)
-            return torch.jit.script(fn)
-    except Exception:  # pragma: no cover - only if a future torch drops TorchScript
-        return fn
-
-
-_step_compiled = _compile(_step)
-_forward_eval_compiled = _compile(_forward_eval)
+_step_compiled = script_or_eager(_step)
+_forward_eval_compiled = script_or_eager(_forward_eval)
 
 
 class FusedTrainer:

@@ -17,6 +17,8 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
+from model.torchscript import script_or_eager
+
 NORMS = ("batch", "layer", "none")
 
 
@@ -117,18 +119,7 @@ def _bound_mlp(
     return torch.addmm(head_b, h, head_w.t())
 
 
-def _script(fn):
-    import warnings
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)
-            return torch.jit.script(fn)
-    except Exception:  # pragma: no cover - only if a future torch drops TorchScript
-        return fn
-
-
-_bound_mlp_compiled = _script(_bound_mlp)
+_bound_mlp_compiled = script_or_eager(_bound_mlp)
 
 
 class _FusedField(nn.Module):

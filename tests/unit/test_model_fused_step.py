@@ -38,18 +38,24 @@ def _batch(n: int, arch: MLPArchitecture, seed: int = 0, distinct: int | None = 
     return x, t, cu, ci, u
 
 
-@pytest.mark.parametrize(
+# BatchNorm, LayerNorm, no norm; the 6-D so3 output; the direct-Δ regressor (no time input)
+EVERY_LAYOUT = pytest.mark.parametrize(
     "arch",
     [
         MLPArchitecture(),
         MLPArchitecture(norm="layer"),
         MLPArchitecture(norm="none"),
         MLPArchitecture(out_dim=6, hidden=(32, 64, 32)),
-        MLPArchitecture(time_input=False, hidden=(32, 32)),  # the direct-Δ regressor
+        MLPArchitecture(time_input=False, hidden=(32, 32)),
     ],
     ids=["batch", "layer", "none", "so3-small", "delta"],
 )
-@pytest.mark.parametrize("distinct", [None, 7], ids=["per-sample-c", "shared-c"])
+# a condition per sample, or 7 distinct conditions gathered by index (pairs sharing a capture)
+BOTH_CONDITION_LAYOUTS = pytest.mark.parametrize("distinct", [None, 7], ids=["per-sample-c", "shared-c"])
+
+
+@EVERY_LAYOUT
+@BOTH_CONDITION_LAYOUTS
 def test_fused_adam_trajectory_matches_autograd_adam_in_float64(arch, distinct):
     # float64: Adam's first steps are ≈ lr·sign(g), so in float32 a gradient element of
     # ≈ 1e-7 whose round-off differs by 1e-8 between two correct implementations moves a
@@ -92,18 +98,8 @@ def test_fused_adam_trajectory_matches_autograd_adam_in_float64(arch, distinct):
         torch.testing.assert_close(net(x, t, c), ref(x, t, c), rtol=1e-9, atol=1e-11)
 
 
-@pytest.mark.parametrize(
-    "arch",
-    [
-        MLPArchitecture(),
-        MLPArchitecture(norm="layer"),
-        MLPArchitecture(norm="none"),
-        MLPArchitecture(out_dim=6, hidden=(32, 64, 32)),
-        MLPArchitecture(time_input=False, hidden=(32, 32)),  # the direct-Δ regressor
-    ],
-    ids=["batch", "layer", "none", "so3-small", "delta"],
-)
-@pytest.mark.parametrize("distinct", [None, 7], ids=["per-sample-c", "shared-c"])
+@EVERY_LAYOUT
+@BOTH_CONDITION_LAYOUTS
 def test_fused_float32_gradients_match_autograd(arch, distinct):
     # the dtype training uses: one step's loss and every gradient to float32 round-off
     # (relative to the largest element of that tensor)
