@@ -295,7 +295,7 @@ class FusedTrainer:
     @staticmethod
     def supports(net: nn.Module) -> bool:
         """True for a VelocityField with the Linear → Norm → act layout and CPU weights of one
-        float dtype (float32 in training; float64 lets tests compare with autograd to 1e-12)."""
+        float dtype (float32 in training; float64 lets tests compare a whole Adam trajectory with autograd)."""
         arch = getattr(net, "arch", None)
         body = getattr(net, "body", None)
         if arch is None or body is None or not isinstance(getattr(net, "head", None), nn.Linear):

@@ -4,7 +4,6 @@ listed and active, and the charts render (screenshots in test-artifacts/)."""
 
 from __future__ import annotations
 
-import json
 import subprocess
 import threading
 
@@ -151,6 +150,5 @@ def test_dashboard_retrain_flow(served, artifacts_dir):
         mv = ModelVersion.__table__
         metrics = conn.execute(select(mv.c.metrics).where(mv.c.kind == "cfm")).scalar_one()
     # the form's options reached the job, and early stopping was off: all epochs ran
-    config, metrics = (json.loads(v) if isinstance(v, str) else v for v in (config, metrics))
     assert config["epochs"] == 6000 and config["patience"] == 0 and config["ae_epochs"] == 2
     assert metrics["epochs_run"] == 6000
